@@ -1,0 +1,6 @@
+"""Shared plumbing for the homework-5 packages: model files, errors, atomic output, CLI glue."""
+
+from hw5.errors import HW5Error, InputError
+from hw5.paths import model_path
+
+__all__ = ["HW5Error", "InputError", "model_path"]

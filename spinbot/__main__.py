@@ -1,0 +1,5 @@
+import sys
+
+from spinbot.cli import main
+
+sys.exit(main())

@@ -1,0 +1,28 @@
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+COURSE_DATA = ROOT.parent / "shared" / "data" / "spinbotdata.txt"
+
+
+def run_cli(module: str, *args: str, cwd=None, check=False) -> subprocess.CompletedProcess:
+    """Run ``python -m module args`` and capture its output."""
+    env = dict(os.environ)
+    env.setdefault("MUJOCO_GL", "egl")
+    proc = subprocess.run(
+        [sys.executable, "-m", module, *args], cwd=cwd, capture_output=True, text=True, env=env,
+        timeout=600,
+    )
+    if check and proc.returncode != 0:
+        raise AssertionError(f"{module} {' '.join(args)} failed:\n{proc.stdout}\n{proc.stderr}")
+    return proc
+
+
+@pytest.fixture
+def course_data() -> Path:
+    assert COURSE_DATA.is_file(), f"course dataset missing at {COURSE_DATA}"
+    return COURSE_DATA

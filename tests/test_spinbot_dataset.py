@@ -1,0 +1,80 @@
+import numpy as np
+import pytest
+
+from hw5.errors import InputError
+from spinbot import dataset
+from spinbot.simulate import GenerateConfig, generate, generate_dataset
+
+
+@pytest.mark.parametrize("ext", [".txt", ".npz", ".csv"])
+def test_round_trip(tmp_path, ext):
+    ds = generate_dataset(GenerateConfig(samples=120, trajectories=2, seed=5))
+    path = dataset.write(tmp_path / f"d{ext}", ds)
+    back = dataset.read(path)
+    np.testing.assert_allclose(back.signals, ds.signals, rtol=1e-9, atol=1e-12)
+    if ext != ".txt":
+        np.testing.assert_array_equal(back.traj, ds.traj)
+        np.testing.assert_allclose(back.t, ds.t, atol=1e-9)
+        assert back.meta["config"]["seed"] == 5
+        assert back.meta["versions"]["mujoco"]
+
+
+def test_txt_is_homework_layout(tmp_path):
+    ds = generate_dataset(GenerateConfig(samples=100))
+    path = dataset.write(tmp_path / "d.txt", ds)
+    arr = np.loadtxt(path)
+    assert arr.shape == (12, 100)
+    np.testing.assert_allclose(arr[9:12].T, ds.u, rtol=1e-9)
+
+
+def test_chunked_write_matches(tmp_path, monkeypatch):
+    cfg = GenerateConfig(samples=200, trajectories=4)
+    import spinbot.simulate as sim
+
+    monkeypatch.setattr(sim, "CHUNK_SAMPLES", 200)
+    for ext in (".npz", ".txt", ".csv"):
+        p = dataset.write_chunks(tmp_path / f"c{ext}", cfg.total, generate(cfg), {"k": 1})
+        np.testing.assert_allclose(dataset.read(p).signals, generate_dataset(cfg).signals,
+                                   rtol=1e-9, atol=1e-12)
+
+
+def test_failed_write_leaves_nothing(tmp_path):
+    cfg = GenerateConfig(samples=50, trajectories=2)
+
+    def broken():
+        yield from generate(cfg)
+        raise RuntimeError("interrupted")
+
+    for ext in (".npz", ".csv", ".txt"):
+        with pytest.raises(RuntimeError):
+            dataset.write_chunks(tmp_path / f"x{ext}", 200, broken(), {})
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_format_detected_from_content(tmp_path):
+    ds = generate_dataset(GenerateConfig(samples=30))
+    p = dataset.write(tmp_path / "d.npz", ds)
+    renamed = tmp_path / "d.data"
+    p.rename(renamed)
+    assert dataset.detect_format(renamed) == ".npz"
+    np.testing.assert_allclose(dataset.read(renamed).signals, ds.signals)
+
+
+@pytest.mark.parametrize("content,msg", [
+    ("1 2 3\n4 5 6\n", "2 rows, expected 12"),
+    ("\n".join(["1 2 3"] * 11 + ["1 x 3"]) + "\n", "non-numeric"),
+    ("\n".join(["1 2 3"] * 11 + ["1 nan 3"]) + "\n", "non-finite"),
+    ("\n".join(["1 2"] * 12) + "\n", "at least 3"),
+    ("\n".join(["1 2 3"] * 11 + ["1 2"]) + "\n", "different lengths"),
+])
+def test_bad_files(tmp_path, content, msg):
+    p = tmp_path / "bad.txt"
+    p.write_text(content)
+    with pytest.raises(InputError, match=msg) as exc:
+        dataset.read(p)
+    assert str(p) in str(exc.value)
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(InputError, match="no such file"):
+        dataset.read(tmp_path / "nope.txt")

@@ -1,0 +1,89 @@
+import mujoco
+import numpy as np
+import pytest
+
+from hw5.errors import InputError
+from spinbot.dynamics import inverse_dynamics
+from spinbot.model import build_model, joint_ranges, read_params
+
+
+def test_model_is_source_of_truth():
+    m = build_model()
+    p = read_params(m)
+    assert p.m1 == pytest.approx(1.0, rel=1e-9)
+    assert p.m2 == pytest.approx(1.5)
+    assert p.g == pytest.approx(9.81)
+    assert m.opt.timestep == pytest.approx(0.002)
+    lo, hi = joint_ranges(m)[2]
+    assert lo > 0, "q3 range must keep away from 0"
+
+
+def test_overrides_go_through_mjspec():
+    m = build_model(m1=0.7, m2=2.2, g=3.7, damping=(0.1, 0.2, 0.3), friction=(1, 2, 3),
+                    rotor_inertia=0.04, rate=1000)
+    p = read_params(m)
+    assert (p.m1, p.m2, p.g) == pytest.approx((0.7, 2.2, 3.7))
+    assert p.damping == pytest.approx((0.1, 0.2, 0.3))
+    assert p.friction == pytest.approx((1, 2, 3))
+    assert p.rotor_inertia == pytest.approx(0.04)
+    assert p.timestep == pytest.approx(0.001)
+
+
+@pytest.mark.parametrize("kw", [dict(m1=0), dict(m2=-1), dict(rate=0), dict(damping=(-1, 0, 0)),
+                                dict(g=float("nan"))])
+def test_bad_overrides(kw):
+    with pytest.raises(InputError):
+        build_model(**kw)
+
+
+def _random_states(rng, n, m):
+    rng_box = joint_ranges(m)
+    q = rng.uniform(rng_box[:, 0] + 0.05, rng_box[:, 1] - 0.05, (n, 3))
+    qd = rng.uniform(-3, 3, (n, 3))
+    qdd = rng.uniform(-20, 20, (n, 3))
+    return q, qd, qdd
+
+
+def _mj_inverse(m, q, qd, qdd):
+    d = mujoco.MjData(m)
+    out = np.empty_like(q)
+    for i in range(len(q)):
+        d.qpos[:], d.qvel[:], d.qacc[:] = q[i], qd[i], qdd[i]
+        mujoco.mj_inverse(m, d)
+        out[i] = d.qfrc_inverse
+    return out
+
+
+@pytest.mark.parametrize("kw", [
+    {},
+    dict(m1=0.3, m2=2.5, g=7.0),
+    dict(damping=(0.4, 0.15, 0.7), rotor_inertia=0.08),
+])
+def test_analytic_inverse_dynamics_matches_mj_inverse(kw):
+    m = build_model(**kw)
+    p = read_params(m)
+    rng = np.random.default_rng(1)
+    q, qd, qdd = _random_states(rng, 1000, m)
+    ref = _mj_inverse(m, q, qd, qdd)
+    ana = inverse_dynamics(q, qd, qdd, p)
+    np.testing.assert_allclose(ana, ref, rtol=1e-8, atol=1e-9 * np.abs(ref).max())
+
+
+def test_inverse_dynamics_with_coulomb_friction_matches_mj_inverse():
+    # MuJoCo's dry friction is a (soft) constraint; away from zero velocity it is F sign(qd)
+    m = build_model(friction=(0.8, 0.3, 1.2), damping=(0.1, 0.1, 0.1))
+    p = read_params(m)
+    rng = np.random.default_rng(2)
+    q, qd, qdd = _random_states(rng, 1000, m)
+    qd = np.sign(qd) * (0.5 + np.abs(qd))  # clearly sliding
+    qdd = qdd * 0.01
+    ref = _mj_inverse(m, q, qd, qdd)
+    np.testing.assert_allclose(inverse_dynamics(q, qd, qdd, p), ref, rtol=1e-8, atol=1e-8)
+
+
+def test_gravity_pulls_down_q1():
+    m = build_model()
+    d = mujoco.MjData(m)
+    d.qpos[2] = 0.5
+    mujoco.mj_forward(m, d)
+    assert d.qacc[0] == pytest.approx(-9.81)  # no control: free fall along q1
