@@ -1,0 +1,5 @@
+import sys
+
+from gridworld.cli import main
+
+sys.exit(main())

@@ -1,0 +1,35 @@
+"""The homework's questions (5.2a-e) answered by computation."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gridworld import solvers
+from gridworld.mdp import ACTIONS, GridMDP
+
+
+def horizon_sweep(mdp: GridMDP, row: int, col: int, max_horizon: int = 30) -> dict:
+    """Action in state (row, col) (0-based) for every T = 1..max_horizon, and where it changes.
+
+    One backward induction to max_horizon gives every shorter horizon's first action: the
+    policy with T steps left is the first action of a T-step problem.
+    """
+    res = solvers.finite_horizon(mdp, max_horizon)
+    s = mdp.state(row, col)
+    actions = [int(res.policy[k, s]) for k in range(1, max_horizon + 1)]
+    ties = [int(res.n_optimal[k, s]) for k in range(1, max_horizon + 1)]
+    changes = [k for k in range(2, max_horizon + 1) if actions[k - 1] != actions[k - 2]]
+    return {
+        "state_1based": [row + 1, col + 1],
+        "horizons": list(range(1, max_horizon + 1)),
+        "actions": actions,
+        "action_names": [ACTIONS[a] for a in actions],
+        "n_optimal": ties,
+        "changes_at": changes,
+        "values": [float(res.values[k, s]) for k in range(1, max_horizon + 1)],
+    }
+
+
+def action_counts(policy: np.ndarray) -> dict:
+    counts = np.bincount(policy.ravel(), minlength=len(ACTIONS))
+    return {ACTIONS[a]: int(c) for a, c in enumerate(counts)}

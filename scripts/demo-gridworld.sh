@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# Gridworld answers (5.2a-e) and figures into results/gridworld/.
+set -euo pipefail
+PY=${1:-.venv/bin/python}
+OUT=${2:-results}/gridworld
+mkdir -p "$OUT"
+G="$PY -m gridworld"
+echo "== gridworld 5.2a: finite horizon T = 15, deterministic"
+$G plot --horizon 15 --out "$OUT/a_finite_T15"
+$G horizon --state 9,4 | tee "$OUT/a_horizon_9_4.txt"
+$G horizon --state 9,4 --json > "$OUT/a_horizon_9_4.json"
+echo "== gridworld 5.2b/c: discounted, gamma = 0.8"
+$G plot --gamma 0.8 --out "$OUT/c_gamma08"
+echo "== gridworld 5.2d: finite horizon T = 15, noisy actions"
+$G plot --horizon 15 --stochastic --out "$OUT/d_noisy_T15"
+$G solve --horizon 15 --stochastic | tee "$OUT/d_noisy_T15.txt"
+echo "== gridworld 5.2e: policy iteration, and Q-learning without the model"
+$G plot --gamma 0.8 --method policy --out "$OUT/e_policy_iteration"
+$G plot --gamma 0.8 --method qlearning --seed 0 --out "$OUT/e_qlearning"
+$G bench | tee "$OUT/bench.txt"
