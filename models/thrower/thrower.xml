@@ -1,0 +1,67 @@
+<!--
+  Thrower: a planar 2-link arm in the x-z plane that throws a ball (Robot Learning hw 5.3).
+
+  Angle convention of the course: q = 0 points straight up; hinges turn about +y, so the
+  end effector relative to the shoulder is
+      x = l1 sin q1 + l2 sin(q1 + q2),   z = l1 cos q1 + l2 cos(q1 + q2).
+  Links: 1 m, 1 kg each, mass spread uniformly along the link (thin capsules, radius 0.03 m;
+  MuJoCo computes the inertia from the geom). The shoulder is at the world origin.
+  Initial posture (-pi, 0): hanging straight down, at rest (keyframe "home").
+
+  Ball: a 0.1 kg sphere (radius 0.04 m), a free body held at the end effector by the weld
+  equality "hold" until the release (eq_active switched off by the rollout at t = 0.5 s).
+
+  Actuators tau1, tau2: affine PD torques  tau = ctrl - kp q - kd qd  (kp = 1400,
+  kd = 2 sqrt(1400)), so the controller runs inside the physics step; the task sets
+  ctrl = kp q_des + kd qd_des. Gravity compensation of the arm is the links' gravcomp
+  (the task switches it on or off; see thrower.task).
+
+  Timing: control and logging at 100 Hz (0.01 s); physics timestep 0.005 s (2 substeps), from
+  the convergence study in README.md.
+-->
+<mujoco model="thrower">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="0.005" integrator="implicitfast" gravity="0 0 -9.81"/>
+
+  <default>
+    <default class="thrower">
+      <joint type="hinge" axis="0 1 0" damping="0" armature="0"/>
+      <geom type="capsule" size="0.03" contype="0" conaffinity="0" rgba="0.3 0.45 0.7 1"/>
+      <general biastype="affine" ctrllimited="false" gainprm="1"/>
+    </default>
+  </default>
+
+  <worldbody>
+    <site name="shoulder_site" pos="0 0 0" size="0.05" rgba="0.2 0.2 0.2 1"/>
+    <body name="upper_arm" childclass="thrower" gravcomp="1">
+      <joint name="shoulder"/>
+      <geom name="upper_arm_geom" fromto="0 0 0 0 0 1" mass="1"/>
+      <body name="forearm" pos="0 0 1" gravcomp="1">
+        <joint name="elbow"/>
+        <geom name="forearm_geom" fromto="0 0 0 0 0 1" mass="1" rgba="0.35 0.55 0.8 1"/>
+        <site name="hand" pos="0 0 1" size="0.02" rgba="0.9 0.9 0.2 1"/>
+      </body>
+    </body>
+    <body name="ball" pos="0 0 -2">
+      <freejoint name="ball"/>
+      <geom name="ball_geom" type="sphere" size="0.04" mass="0.1" rgba="0.95 0.3 0.1 1"
+            contype="1" conaffinity="1"/>
+    </body>
+  </worldbody>
+
+  <equality>
+    <!-- ball held at the hand; the rollout switches it off at the release. solref 0.01 s
+         (2 timesteps) makes the soft weld as stiff as the timestep allows: the ball lags the
+         hand by a few mm at most in fast swings (tested) -->
+    <weld name="hold" body1="forearm" body2="ball" relpose="0 0 1 1 0 0 0" solref="0.01 1"/>
+  </equality>
+
+  <actuator>
+    <general name="tau1" class="thrower" joint="shoulder" biasprm="0 -1400 -74.83314773547883"/>
+    <general name="tau2" class="thrower" joint="elbow" biasprm="0 -1400 -74.83314773547883"/>
+  </actuator>
+
+  <keyframe>
+    <key name="home" qpos="-3.141592653589793 0 0 0 -2 1 0 0 0"/>
+  </keyframe>
+</mujoco>

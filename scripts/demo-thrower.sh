@@ -1,0 +1,10 @@
+#!/usr/bin/env bash
+# Thrower: the homework sweep 5.3b-e with the method comparison, into results/thrower/.
+set -euo pipefail
+PY=${1:-.venv/bin/python}
+OUT=${2:-results}/thrower
+mkdir -p "$OUT"
+echo "== thrower 5.3b-e: policy search sweep (10 trials x 100 iterations x 25 episodes)"
+"$PY" -m thrower homework --out "$OUT/homework" | tee "$OUT/homework.txt"
+"$PY" -m thrower rollout --from "$OUT/homework" | tee "$OUT/best_throw.txt"
+"$PY" -m thrower bench | tee "$OUT/bench.txt"

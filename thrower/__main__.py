@@ -1,0 +1,5 @@
+import sys
+
+from thrower.cli import main
+
+sys.exit(main())
