@@ -99,6 +99,22 @@ def build_parser() -> argparse.ArgumentParser:
                    help="write one figure per joint (rigid, friction, full and --model) and summary.json")
     i.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
 
+    r = sub.add_parser("render", help="play back a dataset (or a generated trajectory) as video",
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    r.add_argument("--out", type=Path, required=True, help="video file: .mp4 or .gif")
+    r.add_argument("--data", type=Path, default=None,
+                   help="dataset to play back (default: generate one with the options below)")
+    r.add_argument("--samples", type=int, default=2000, help="generated samples (500 Hz)")
+    r.add_argument("--trajectory", default="sinusoids", help="generated: sinusoids | chirp | random")
+    r.add_argument("--seed", type=int, default=0, help="generated: random seed")
+    r.add_argument("--end-effector", default=None, help="mount an end effector (gripper, racket)")
+    r.add_argument("--index", type=int, default=None, help="trajectory index to show (default: first)")
+    r.add_argument("--width", type=int, default=640, help="pixels, a multiple of 16")
+    r.add_argument("--height", type=int, default=480, help="pixels, a multiple of 16")
+    r.add_argument("--stride", type=int, default=10,
+                   help="one frame every STRIDE samples (10 at 500 Hz = 50 fps, real time)")
+    r.add_argument("--no-text", action="store_true", help="no overlay")
+
     b = sub.add_parser("bench", help="generation throughput vs bare physics and a Python loop",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     b.add_argument("--samples", type=int, default=5000, help="samples per trajectory")
@@ -190,6 +206,31 @@ def _print_fit(r: dict) -> None:
         print("  figures: " + ", ".join(r["figures"]))
 
 
+def _render(a) -> int:
+    from hw5 import video
+    from spinbot import dataset
+    from spinbot.model import build_model
+    from spinbot.render import render_dataset
+    from spinbot.simulate import GenerateConfig, generate_dataset
+
+    video.check_path(a.out)
+    if a.stride < 1:
+        raise InputError("--stride must be >= 1")
+    overrides = {"end_effector": a.end_effector} if a.end_effector else {}
+    model = build_model(**overrides)
+    video.check_size(a.width, a.height, model)
+    if a.data is not None:
+        ds = dataset.read(a.data)
+    else:
+        ds = generate_dataset(GenerateConfig(samples=a.samples, trajectory=a.trajectory,
+                                             seed=a.seed, overrides=overrides))
+    info = render_dataset(a.out, ds, model, width=a.width, height=a.height, stride=a.stride,
+                          text=not a.no_text, trajectory=a.index)
+    print(f"wrote {info['path']}: {info['frames']} frames {a.width}x{a.height} at "
+          f"{info['fps']:.0f} fps, rendered at {info['render_fps']:.1f} frames/s")
+    return 0
+
+
 def _bench(a) -> int:
     from spinbot import bench
 
@@ -210,7 +251,8 @@ def _bench(a) -> int:
 
 def _main(argv: Sequence[str] | None) -> int:
     a = build_parser().parse_args(argv)
-    return {"generate": _generate, "identify": _identify, "bench": _bench}[a.command](a)
+    return {"generate": _generate, "identify": _identify, "render": _render,
+            "bench": _bench}[a.command](a)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

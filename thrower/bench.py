@@ -20,7 +20,24 @@ def _best(fn, repeats):
     return best
 
 
-def run(task: ThrowTask, batch: int = 250, repeats: int = 3) -> dict:
+def render_rate(task: ThrowTask, frames: int = 30, width: int = 640, height: int = 480) -> float:
+    """Rendered frames/s of the side camera (no trail, no video encoding)."""
+    from hw5 import video
+
+    d = mujoco.MjData(task.model)
+    mujoco.mj_resetDataKeyframe(task.model, d, 0)
+    mujoco.mj_forward(task.model, d)
+    with video.renderer(task.model, width, height) as r:
+        r.update_scene(d, camera="side")
+        r.render()  # warm-up
+        t0 = time.perf_counter()
+        for _ in range(frames):
+            r.update_scene(d, camera="side")
+            r.render()
+        return frames / (time.perf_counter() - t0)
+
+
+def run(task: ThrowTask, batch: int = 250, repeats: int = 3, render: bool = False) -> dict:
     rng = np.random.default_rng(0)
     thetas = rng.normal(0, 10, (batch, 10))
     t_rew = _best(lambda: task.rewards(thetas), repeats)
@@ -46,7 +63,13 @@ def run(task: ThrowTask, batch: int = 250, repeats: int = 3) -> dict:
                 mujoco.mj_step(m, d)
 
     t_loop = _best(loop, 1)
-    return {"batch": batch, "physics_steps": steps, "threads": task.config.threads or "all",
-            "rewards_per_s": batch / t_rew, "bare_per_s": batch / t_bare,
-            "loop_per_s": n_loop / t_loop, "ratio_bare": t_bare / t_rew,
-            "ratio_loop": (batch / t_rew) / (n_loop / t_loop)}
+    out = {"batch": batch, "physics_steps": steps, "threads": task.config.threads or "all",
+           "rewards_per_s": batch / t_rew, "bare_per_s": batch / t_bare,
+           "loop_per_s": n_loop / t_loop, "ratio_bare": t_bare / t_rew,
+           "ratio_loop": (batch / t_rew) / (n_loop / t_loop)}
+    if render:
+        import os
+
+        out["render_fps"] = render_rate(task)
+        out["gl"] = os.environ.get("MUJOCO_GL", "default")
+    return out

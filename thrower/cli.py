@@ -102,11 +102,30 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None)
     _task_args(c)
 
+    v = sub.add_parser("render", help="offscreen video of a throw (MP4 H.264 or GIF)",
+                       formatter_class=fmt)
+    vsrc = v.add_mutually_exclusive_group()
+    vsrc.add_argument("--theta", type=_theta, default=None, metavar="W1,...,W10",
+                      help="the 10 DMP weights (default: zeros)")
+    vsrc.add_argument("--from", dest="from_path", type=Path, default=None,
+                      help="a best_theta.json, or a run folder (train/homework output)")
+    v.add_argument("--out", type=Path, required=True, help="video file: .mp4 or .gif")
+    v.add_argument("--width", type=int, default=640, help="pixels, a multiple of 16")
+    v.add_argument("--height", type=int, default=480, help="pixels, a multiple of 16")
+    v.add_argument("--stride", type=int, default=2,
+                   help="render every STRIDE-th 100 Hz sample; video plays in real time")
+    v.add_argument("--no-text", action="store_true", help="no overlay (time, reward, distance)")
+    v.add_argument("--iterations", default=None, metavar="I1,I2,...",
+                   help="with --from a run folder: also show the mean throw (mu) at these "
+                        "iterations of the best configuration, to show learning")
+    _task_args(v)
+
     b = sub.add_parser("bench", help="rollouts/s of rewards() vs bare Batch.rollout vs a Python loop",
                        formatter_class=fmt)
     b.add_argument("--batch", type=int, default=250, help="rollouts per call")
     b.add_argument("--repeats", type=int, default=3)
     b.add_argument("--json", action="store_true")
+    b.add_argument("--render", action="store_true", help="also measure rendered frames/s at 640x480")
     _task_args(b)
     return p
 
@@ -207,10 +226,74 @@ def _cmd_homework(a, compare_only=False) -> int:
     return 0
 
 
+def _cmd_render(a) -> int:
+    from thrower.render import render_throws
+
+    task = _task(a)
+    if a.stride < 1:
+        raise InputError("--stride must be >= 1")
+    from hw5 import video
+
+    video.check_path(a.out)
+    video.check_size(a.width, a.height, task.model)
+    thetas, labels = [], []
+    if a.iterations is not None:
+        if a.from_path is None or not a.from_path.is_dir():
+            raise InputError("--iterations needs --from a run folder")
+        thetas, labels = _iteration_thetas(a.from_path, a.iterations)
+    if a.from_path is not None:
+        thetas.append(_load_theta(a.from_path))
+        labels.append(f"best throw from {a.from_path.name}")
+    elif a.theta is not None:
+        thetas.append(np.asarray(a.theta, dtype=float))
+        labels.append("")
+    else:
+        thetas.append(np.zeros(10))
+        labels.append("theta = 0")
+    for th in thetas:
+        if th.shape != (10,) or not np.all(np.isfinite(th)):
+            raise InputError("theta must have 10 finite values")
+    info = render_throws(a.out, task, thetas, labels, width=a.width, height=a.height,
+                         stride=a.stride, text=not a.no_text)
+    print(f"wrote {info['path']}: {info['frames']} frames {a.width}x{a.height} at "
+          f"{info['fps']:.0f} fps, rendered at {info['render_fps']:.1f} frames/s")
+    return 0
+
+
+def _iteration_thetas(run: Path, spec: str):
+    import json
+
+    try:
+        its = [int(x) for x in spec.split(",")]
+    except ValueError:
+        raise InputError(f"--iterations must be integers, got {spec!r}")
+    summary = json.loads((run / "summary.json").read_text()) if (run / "summary.json").is_file() \
+        else None
+    curves = run / "curves.npz"
+    if not curves.is_file():
+        raise InputError(f"{run}: no curves.npz")
+    with np.load(curves) as z:
+        keys = sorted({k.split("__")[0] for k in z.files})
+        key = (summary["best"]["configuration"] if summary and "best" in summary
+               else keys[0])
+        if f"{key}__mu" not in z.files:
+            key = keys[0]
+        mu = z[f"{key}__mu"]  # (trials, iterations+1, 10)
+    out_t, out_l = [], []
+    for it in its:
+        if not 0 <= it < mu.shape[1]:
+            raise InputError(f"iteration {it} outside 0..{mu.shape[1] - 1}")
+        th = mu[0, it]
+        if np.all(np.isfinite(th)):
+            out_t.append(th)
+            out_l.append(f"{key}: mean throw at iteration {it} (trial 0)")
+    return out_t, out_l
+
+
 def _cmd_bench(a) -> int:
     from thrower import bench
 
-    r = bench.run(_task(a), batch=a.batch, repeats=a.repeats)
+    r = bench.run(_task(a), batch=a.batch, repeats=a.repeats, render=a.render)
     if a.json:
         print(json.dumps(to_jsonable(r)))
         return 0
@@ -220,6 +303,9 @@ def _cmd_bench(a) -> int:
     print(f"  bare Batch.rollout   {r['bare_per_s']:10.0f} rollouts/s  (ratio {r['ratio_bare']:.2f})")
     print(f"  Python step loop     {r['loop_per_s']:10.1f} rollouts/s  (rewards() is "
           f"{r['ratio_loop']:.0f}x faster)")
+    if "render_fps" in r:
+        print(f"  offscreen rendering  {r['render_fps']:10.1f} frames/s at 640x480 "
+              f"(MUJOCO_GL={r['gl']})")
     return 0
 
 
@@ -228,7 +314,7 @@ def _main(argv: Sequence[str] | None) -> int:
     if a.command == "compare":
         return _cmd_homework(a, compare_only=True)
     return {"rollout": _cmd_rollout, "train": _cmd_train, "homework": _cmd_homework,
-            "bench": _cmd_bench}[a.command](a)
+            "render": _cmd_render, "bench": _cmd_bench}[a.command](a)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

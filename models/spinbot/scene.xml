@@ -12,6 +12,8 @@
     <texture name="grid" type="2d" builtin="checker" rgb1="0.2 0.3 0.4" rgb2="0.1 0.2 0.3"
              width="512" height="512"/>
     <material name="grid" texture="grid" texrepeat="4 4" reflectance="0.1"/>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.45 0.6 0.75" rgb2="0.08 0.1 0.14"
+             width="512" height="512"/>
   </asset>
 
   <worldbody>

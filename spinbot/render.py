@@ -1,0 +1,45 @@
+"""Play back a Spinbot dataset (or a generated trajectory) as an offscreen video."""
+
+from __future__ import annotations
+
+import os
+
+import mujoco
+import numpy as np
+
+from hw5 import video
+from spinbot.dataset import Dataset
+
+
+def render_dataset(path: str | os.PathLike, ds: Dataset, model: mujoco.MjModel, *,
+                   width: int = 640, height: int = 480, stride: int = 10, camera: str = "side",
+                   text: bool = True, trajectory: int | None = None) -> dict:
+    """One frame per ``stride`` samples of one trajectory; plays in real time."""
+    traj = ds.trajectories()[0] if trajectory is None else trajectory
+    sel = ds.select(ds.traj == traj)
+    if len(sel) == 0:
+        from hw5.errors import InputError
+
+        raise InputError(f"trajectory {traj} is not in the dataset")
+    dt = float(np.median(np.diff(sel.t))) if len(sel) > 1 else 0.002
+    fps = 1.0 / (dt * stride)
+    d = mujoco.MjData(model)
+    with video.renderer(model, width, height) as r:
+        def frames():
+            for k in range(0, len(sel), stride):
+                d.qpos[:3] = sel.q[k]
+                mujoco.mj_forward(model, d)
+                r.update_scene(d, camera=camera)
+                img = r.render()
+                if text:
+                    q, u = sel.q[k], sel.u[k]
+                    img = video.overlay(img, [
+                        f"t = {sel.t[k]:.3f} s   trajectory {traj}",
+                        f"q = {q[0]:+.3f} m, {q[1]:+.3f} rad, {q[2]:.3f} m",
+                        f"u = {u[0]:+.1f} N, {u[1]:+.2f} N m, {u[2]:+.1f} N"], color=(240, 240, 240))
+                yield img
+
+        info = video.write(path, frames(), fps=fps)
+    info.update(fps=fps, width=width, height=height,
+                render_fps=info["frames"] / max(info["seconds"], 1e-9))
+    return info

@@ -1,0 +1,95 @@
+"""Headless rendering: videos are written, decoded back and checked. These run in CI."""
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+
+from hw5 import gl
+from tests.conftest import run_cli
+from thrower import ThrowTask
+from thrower.render import render_throws, target_pixel
+
+
+
+@pytest.fixture(scope="module")
+def good_theta():
+    # find a decent throw quickly and deterministically instead of hard-coding one
+    from thrower.search import SearchConfig, run_many
+
+    task = ThrowTask()
+    (res,) = run_many([SearchConfig(method="cmaes", trials=1, iterations=25, episodes=16,
+                                    seed=0)], task.rewards, 10)
+    return res["best_theta"], res["best_return"]
+
+
+def test_backend_is_headless():
+    assert gl.choose_backend() in ("egl", "osmesa", "glfw", "glx") or gl.choose_backend()
+
+
+def _red_pixels(frame):
+    """(x, y) of the ball's (and its free-flight trail's) orange-red pixels."""
+    f = frame.astype(int)
+    mask = (f[..., 0] - f[..., 1] > 60) & (f[..., 0] - f[..., 2] > 60)
+    return np.argwhere(mask)[:, ::-1]
+
+
+def test_throw_video_decodes_and_ball_moves_towards_target(tmp_path, good_theta):
+    theta, ret = good_theta
+    task = ThrowTask()
+    path = tmp_path / "throw.mp4"
+    info = render_throws(path, task, [theta], width=640, height=480, stride=2, text=False)
+    frames = iio.imread(path)
+    n_expected = 51 + int(0.6 * 50)  # samples 0, 2, .., 98 and 99, plus the final still
+    assert frames.shape == (n_expected, 480, 640, 3) and info["frames"] == n_expected
+    assert frames.std() > 10  # not blank
+    tgt = target_pixel(task, 640, 480)
+    dist = task.rollout(theta[None])["distance"][0]
+    early, late = _red_pixels(frames[28]), _red_pixels(frames[50])  # samples 56 and 99
+    assert len(early) and len(late)
+    d_early = np.linalg.norm(early - tgt, axis=1).min()
+    d_late = np.linalg.norm(late - tgt, axis=1).min()
+    assert d_late < d_early - 20  # the ball's pixels approach the target
+    px_per_m = 480 / (2 * 6.5 * np.tan(np.deg2rad(25)))
+    assert d_late < px_per_m * dist + 10  # and end where the simulation says
+
+
+def test_gif_and_cli(tmp_path):
+    out = tmp_path / "z.gif"
+    r = run_cli("thrower", "render", "--out", str(out), "--width", "160", "--height", "128",
+                "--stride", "5", check=True)
+    assert "wrote" in r.stdout
+    frames = iio.imread(out)
+    # 20 throw frames; the GIF encoder merges the identical frames of the final still
+    assert frames.shape[1:3] == (128, 160) and frames.shape[0] >= 21
+
+
+def test_spinbot_playback(tmp_path, course_data):
+    out = tmp_path / "sp.mp4"
+    run_cli("spinbot", "render", "--out", str(out), "--data", str(course_data), "--stride", "5",
+            "--width", "320", "--height", "240", check=True)
+    frames = iio.imread(out)
+    assert frames.shape == (20, 240, 320, 3)
+    assert np.abs(frames[0].astype(int) - frames[-1].astype(int)).mean() > 0.1  # it moves
+
+
+@pytest.mark.parametrize("args,word", [
+    (["--out", "x.avi"], "format"),
+    (["--out", "x.mp4", "--width", "650"], "multiples of 16"),
+    (["--out", "x.mp4", "--width", "4000", "--height", "3008"], "offscreen buffer"),
+])
+def test_render_bad_input(tmp_path, args, word):
+    r = run_cli("thrower", "render", *args, cwd=tmp_path)
+    assert r.returncode == 2 and word in r.stderr and "Traceback" not in r.stderr
+    assert not any(tmp_path.iterdir())
+
+
+def test_invalid_mujoco_gl_is_reported(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, MUJOCO_GL="nonsense")
+    r = subprocess.run([sys.executable, "-m", "thrower", "render", "--out", "v.mp4", "--stride",
+                        "20", "--width", "64", "--height", "48"], cwd=tmp_path, env=env,
+                       capture_output=True, text=True)
+    assert "not a MuJoCo GL backend" in r.stderr

@@ -1,0 +1,108 @@
+"""Offscreen videos of throws: side camera, the ball's trail, the release, a text overlay."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from hw5 import video
+from thrower.task import ThrowTask
+
+TRAIL_HELD = (0.95, 0.75, 0.2, 0.9)
+TRAIL_FREE = (0.95, 0.3, 0.1, 0.9)
+
+
+def _add_sphere(scene, pos, radius, rgba):
+    if scene.ngeom >= scene.maxgeom:
+        return
+    g = scene.geoms[scene.ngeom]
+    mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_SPHERE, np.array([radius, 0, 0]),
+                        np.asarray(pos, dtype=float), np.eye(3).ravel(),
+                        np.asarray(rgba, dtype=np.float32))
+    scene.ngeom += 1
+
+
+def throw_frames(task: ThrowTask, theta: np.ndarray, renderer, *, camera: str = "side",
+                 stride: int = 2, text: bool = True, label: str = "", hold_s: float = 0.6):
+    """Yield RGB frames of one throw: every ``stride``-th 100 Hz sample, then a still."""
+    theta = np.asarray(theta, dtype=float).reshape(1, -1)
+    r = task.rollout(theta)
+    q_des, qd_des = task.dmp.rollout(theta)
+    qpos = task.simulate(q_des, qd_des)["qpos"][0]
+    m = task.model
+    d = mujoco.MjData(m)
+    rel = task.config.release_step
+    ball3 = np.zeros((qpos.shape[0], 3))
+    ball3[:, [0, 2]] = r["ball_pos"][0]
+    reward, dist = float(r["reward"][0]), float(r["distance"][0])
+    eq = m.equality("hold").id
+    frame_idx = list(range(0, qpos.shape[0], stride))
+    if frame_idx[-1] != qpos.shape[0] - 1:
+        frame_idx.append(qpos.shape[0] - 1)
+    last = None
+    for k in frame_idx:
+        d.qpos[:] = qpos[k]
+        d.eq_active[eq] = k < rel
+        mujoco.mj_forward(m, d)
+        renderer.update_scene(d, camera=camera)
+        for j in range(0, k + 1):
+            _add_sphere(renderer.scene, ball3[j], 0.012, TRAIL_HELD if j < rel else TRAIL_FREE)
+        if k >= rel:
+            _add_sphere(renderer.scene, ball3[rel], 0.05, (1.0, 1.0, 1.0, 0.6))  # release mark
+        img = renderer.render()
+        if text:
+            t = k * task.dmp.dt
+            lines = [f"t = {t:.2f} s" + ("   RELEASE" if rel <= k < rel + 4 else
+                                          ("   holding" if k < rel else "   ball free")),
+                     f"reward {reward:.4g}   distance to target {dist:.3f} m"]
+            if label:
+                lines.insert(0, label)
+            img = video.overlay(img, lines, color=(20, 20, 20))
+        last = img
+        yield img
+    fps = 100.0 / stride
+    for _ in range(int(hold_s * fps)):
+        yield last
+
+
+def render_throws(path: str | os.PathLike, task: ThrowTask, thetas: list[np.ndarray],
+                  labels: list[str] | None = None, *, width: int = 640, height: int = 480,
+                  stride: int = 2, text: bool = True, camera: str = "side") -> dict:
+    """Render one or several throws in sequence into one MP4/GIF (real time at stride 2)."""
+    path = video.check_path(path)
+    labels = labels or [""] * len(thetas)
+
+    with video.renderer(task.model, width, height) as rend:
+        def frames():
+            for th, lab in zip(thetas, labels, strict=True):
+                yield from throw_frames(task, th, rend, camera=camera, stride=stride, text=text,
+                                        label=lab)
+
+        info = video.write(path, frames(), fps=100.0 / stride)
+    info["fps"] = 100.0 / stride
+    info["width"], info["height"] = width, height
+    info["render_fps"] = info["frames"] / max(info["seconds"], 1e-9)
+    return info
+
+
+def target_pixel(task: ThrowTask, width: int, height: int, camera: str = "side") -> np.ndarray:
+    """Pixel (col, row) of the target in the camera image (for tests and overlays)."""
+    m = task.model
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    cam = m.camera(camera).id
+    pos, mat = d.cam_xpos[cam], d.cam_xmat[cam].reshape(3, 3)
+    p = mat.T @ (d.site("target").xpos - pos)
+    f = 0.5 * height / np.tan(np.deg2rad(m.cam_fovy[cam]) / 2)
+    return np.array([width / 2 + f * p[0] / -p[2], height / 2 - f * p[1] / -p[2]])
+
+
+def load_run_theta(path: Path) -> np.ndarray:
+    import json
+
+    if path.is_dir():
+        path = path / "best_theta.json"
+    return np.asarray(json.loads(path.read_text())["theta"], dtype=float)
