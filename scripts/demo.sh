@@ -20,6 +20,8 @@ echo "== spinbot: synthetic dataset with friction, damping and rotor inertia, th
 "$PY" -m spinbot identify "$OUT/spinbot/synthetic.npz" --model full --deadband 0.3 \
   --plot "$OUT/spinbot/synthetic" | tee "$OUT/spinbot-synthetic.txt"
 
+"$PY" -m spinbot render --data "$OUT/spinbot/synthetic.npz" --out "$OUT/spinbot/synthetic.mp4"
+
 if "$PY" -c "import gridworld" 2>/dev/null && [ -f scripts/demo-gridworld.sh ]; then
   bash scripts/demo-gridworld.sh "$PY" "$OUT"
 fi

@@ -72,6 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="PD position gains [N/m, N m/rad, N/m] (model: 1000,200,1000)")
     g.add_argument("--kd", type=_vec3("kd"), default=None, metavar="K1,K2,K3",
                    help="PD velocity gains [N s/m, N m s/rad, N s/m] (model: 100,18,77)")
+    g.add_argument("--end-effector", default=None,
+                   help="mount an end effector at E: gripper (0.4 kg point mass) or racket "
+                        "(0.25 kg with rotational inertia); see models/effectors/README.md")
     g.add_argument("--noise", type=_noise, default={}, metavar="SIGMA|KEY=SIGMA,...",
                    help="Gaussian sensor noise std on the logged signals: one value for all, or "
                         "per group q [m|rad], qd, qdd, u [N|N m], e.g. u=0.1,q=1e-4")
@@ -135,6 +138,7 @@ def _generate(a) -> int:
     overrides = {k: v for k, v in {
         "m1": a.m1, "m2": a.m2, "g": a.gravity, "damping": a.damping, "friction": a.friction,
         "rotor_inertia": a.rotor_inertia, "kp": a.kp, "kd": a.kd, "rate": a.rate, "q3_range": a.q3_range,
+        "end_effector": a.end_effector,
     }.items() if v is not None}
     cfg = GenerateConfig(
         samples=a.samples, trajectories=a.trajectories, trajectory=a.trajectory, seed=a.seed,

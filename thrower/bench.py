@@ -40,7 +40,6 @@ def render_rate(task: ThrowTask, frames: int = 30, width: int = 640, height: int
 def run(task: ThrowTask, batch: int = 250, repeats: int = 3, render: bool = False) -> dict:
     rng = np.random.default_rng(0)
     thetas = rng.normal(0, 10, (batch, 10))
-    t_rew = _best(lambda: task.rewards(thetas), repeats)
     m = task.model
     steps = (task.dmp.steps - 1) * task.config.substeps
     b = mjbatch.Batch(m, nsim=batch, nthread=task.config.threads)
@@ -50,7 +49,11 @@ def run(task: ThrowTask, batch: int = 250, repeats: int = 3, render: bool = Fals
         b.reset(keyframe=0)
         b.rollout(steps, control=ctrl, record=("qpos",))
 
-    t_bare = _best(bare, repeats)
+    # interleaved, best of each: this machine is shared, and load drifts between runs
+    t_rew = t_bare = np.inf
+    for _ in range(repeats):
+        t_rew = min(t_rew, _best(lambda: task.rewards(thetas), 1))
+        t_bare = min(t_bare, _best(bare, 1))
     d = mujoco.MjData(m)
     n_loop = max(1, batch // 25)
 
