@@ -200,3 +200,31 @@ def test_cli_homework_small(tmp_path):
         assert (out / name).stat().st_size > 0
     r = run_cli("thrower", "rollout", "--from", str(out), "--json", check=True)
     assert json.loads(r.stdout)["reward"] == pytest.approx(summary["best"]["return"], rel=1e-9)
+
+
+def test_exploration_comparison_runs(task):
+    from thrower.exploration import compare, matched_noise
+
+    s = matched_noise(task, 10.0, np.random.default_rng(0))
+    assert 0 < s < 1
+    r = compare(task, iterations=3, episodes=8, trials=1)
+    for c in r["curves"].values():
+        assert c.shape == (1, 3) and np.all(np.isfinite(c))
+
+
+def test_rollout_desired_matches_rollout(task):
+    th = np.random.default_rng(5).normal(0, 20, (3, 10))
+    q, qd = task.dmp.rollout(th)
+    a, b = task.rollout(th), task.rollout_desired(q, qd)
+    np.testing.assert_array_equal(a["reward"], b["reward"])
+
+
+def test_reps_and_slow_sigma_improve(task):
+    cfgs = [SearchConfig(method="reps", epsilon=1.0, trials=1, iterations=12, episodes=25),
+            SearchConfig(alpha=0.4, learn_sigma=True, alpha_sigma=0.01, sigma_min=1.0, trials=1,
+                         iterations=12, episodes=25)]
+    for r in run_many(cfgs, task.rewards, 10):
+        assert r["mean_return"][0, -1] > 2 * r["mean_return"][0, 0]  # returns < 0: better
+        assert np.all(r["diverged_at"] == -1)
+    with pytest.raises(InputError):
+        SearchConfig(alpha_sigma=0.0)

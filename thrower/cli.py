@@ -120,6 +120,16 @@ def build_parser() -> argparse.ArgumentParser:
                         "iterations of the best configuration, to show learning")
     _task_args(v)
 
+    x = sub.add_parser("explore", help="5.4a: parameter-space vs action-space exploration",
+                       formatter_class=fmt)
+    x.add_argument("--out", type=Path, required=True, help="output folder")
+    x.add_argument("--iterations", type=int, default=60)
+    x.add_argument("--episodes", type=int, default=25)
+    x.add_argument("--trials", type=int, default=5)
+    x.add_argument("--sigma", type=float, default=10.0, help="parameter noise std per weight")
+    x.add_argument("--seed", type=int, default=0)
+    _task_args(x)
+
     b = sub.add_parser("bench", help="rollouts/s of rewards() vs bare Batch.rollout vs a Python loop",
                        formatter_class=fmt)
     b.add_argument("--batch", type=int, default=250, help="rollouts per call")
@@ -290,6 +300,23 @@ def _iteration_thetas(run: Path, spec: str):
     return out_t, out_l
 
 
+def _cmd_explore(a) -> int:
+    from thrower import exploration
+
+    for n in ("iterations", "episodes", "trials"):
+        if getattr(a, n) < 1:
+            raise InputError(f"--{n} must be >= 1")
+    if not a.sigma > 0:
+        raise InputError(f"--sigma must be > 0, got {a.sigma}")
+    res = exploration.compare(_task(a), iterations=a.iterations, episodes=a.episodes,
+                              trials=a.trials, sigma=a.sigma, seed=a.seed)
+    paths = exploration.write(a.out, res)
+    for name, c in res["curves"].items():
+        print(f"  {name:<9} space: mean return {c[:, 0].mean():.4g} -> {c[:, -1].mean():.4g}")
+    print(f"  matched action noise {res['action_noise_rad']:.4f} rad per step; " + ", ".join(paths))
+    return 0
+
+
 def _cmd_bench(a) -> int:
     from thrower import bench
 
@@ -314,7 +341,7 @@ def _main(argv: Sequence[str] | None) -> int:
     if a.command == "compare":
         return _cmd_homework(a, compare_only=True)
     return {"rollout": _cmd_rollout, "train": _cmd_train, "homework": _cmd_homework,
-            "render": _cmd_render, "bench": _cmd_bench}[a.command](a)
+            "render": _cmd_render, "explore": _cmd_explore, "bench": _cmd_bench}[a.command](a)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

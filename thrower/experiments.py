@@ -16,8 +16,8 @@ from thrower.task import ThrowTask
 
 def homework_configs(trials: int = 10, iterations: int = 100, episodes: int = 25,
                      seed: int = 0) -> dict[str, SearchConfig]:
-    """5.3b-e: the five configurations of the sweep (the same seed for all: common random
-    numbers for the first iteration)."""
+    """5.3b-e: the five configurations of the sweep, plus learned sigma with a slower sigma
+    step (the same seed for all: common random numbers for the first iteration)."""
     kw = dict(trials=trials, iterations=iterations, episodes=episodes, seed=seed, sigma0=10.0)
     return {
         "b_alpha0.1_nobaseline": SearchConfig(alpha=0.1, baseline="none", **kw),
@@ -26,6 +26,9 @@ def homework_configs(trials: int = 10, iterations: int = 100, episodes: int = 25
         "d_alpha0.4_baseline": SearchConfig(alpha=0.4, baseline="mean", **kw),
         "e_alpha0.4_learned_sigma": SearchConfig(alpha=0.4, baseline="mean", learn_sigma=True,
                                                  sigma_min=1.0, **kw),
+        "e_alpha0.4_learned_sigma_slow": SearchConfig(alpha=0.4, baseline="mean",
+                                                      learn_sigma=True, alpha_sigma=0.01,
+                                                      sigma_min=1.0, **kw),
     }
 
 
@@ -104,7 +107,8 @@ FIGURES = {
                        "5.3c alpha 0.1 with and without baseline"),
     "d_learning_rates.png": (["c_alpha0.1_baseline", "d_alpha0.2_baseline",
                               "d_alpha0.4_baseline"], "5.3d learning rates, with baseline"),
-    "e_learned_sigma.png": (["d_alpha0.4_baseline", "e_alpha0.4_learned_sigma"],
+    "e_learned_sigma.png": (["d_alpha0.4_baseline", "e_alpha0.4_learned_sigma",
+                             "e_alpha0.4_learned_sigma_slow"],
                             "5.3e learned sigma vs fixed sigma, alpha 0.4"),
 }
 
@@ -154,6 +158,8 @@ def homework(out: Path, task: ThrowTask | None = None, *, trials=10, iterations=
         "timing_s": {"homework_sweep": t_hw, "comparison": t_cmp,
                      "rollouts_homework": int(sum(c.trials * c.iterations * c.episodes
                                                   for c in hw.values()))},
+        "note": "homework_sweep covers 5.3b-e (six configurations: the five of the homework "
+                "and learned sigma with alpha_sigma 0.01)",
         "configurations": summary,
         "best": {"configuration": best_key, "return": summary[best_key]["best_return"],
                  "theta": summary[best_key]["best_theta"]},

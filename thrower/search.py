@@ -69,6 +69,8 @@ class SearchConfig:
       alpha: learning rate (pg, natural).
       baseline: none | mean | optimal (pg, natural).
       learn_sigma: also follow the gradient in sigma (pg, natural); sigma >= sigma_min.
+      alpha_sigma: learning rate for sigma (default: alpha). The sigma gradient's variance is
+        of the order of the returns themselves, so sigma usually needs a much smaller step.
       sigma0: initial exploration std per weight.
       sigma_min: lower bound on sigma when it is learned (and for REPS).
       episodes: samples per iteration.
@@ -82,6 +84,7 @@ class SearchConfig:
     alpha: float = 0.1
     baseline: str = "mean"
     learn_sigma: bool = False
+    alpha_sigma: float | None = None
     sigma0: float = 10.0
     sigma_min: float = 0.1
     episodes: int = 25
@@ -98,6 +101,9 @@ class SearchConfig:
             raise InputError(f"unknown baseline {self.baseline!r}; use {', '.join(BASELINES)}")
         if not (math.isfinite(self.alpha) and self.alpha > 0):
             raise InputError(f"alpha must be > 0, got {self.alpha}")
+        if self.alpha_sigma is not None and not (math.isfinite(self.alpha_sigma)
+                                                 and self.alpha_sigma > 0):
+            raise InputError(f"alpha_sigma must be > 0, got {self.alpha_sigma}")
         if not (math.isfinite(self.sigma0) and self.sigma0 > 0):
             raise InputError(f"sigma0 must be > 0, got {self.sigma0}")
         if not (math.isfinite(self.sigma_min) and self.sigma_min > 0):
@@ -113,7 +119,10 @@ class SearchConfig:
         if self.label:
             return self.label
         if self.method in ("pg", "natural"):
-            s = "learned sigma" if self.learn_sigma else "fixed sigma"
+            s = "fixed sigma"
+            if self.learn_sigma:
+                s = ("learned sigma" if self.alpha_sigma is None
+                     else f"learned sigma (alpha_sigma={self.alpha_sigma:g})")
             return f"{self.method} alpha={self.alpha:g} baseline={self.baseline} {s}"
         return self.method
 
@@ -168,9 +177,10 @@ class _Trials:
                     gmu, gsig = gmu * sig**2, gsig * sig**2 / 2
                 mu = mu + cfg.alpha * gmu
                 if cfg.learn_sigma:
-                    sig = np.maximum(sig + cfg.alpha * gsig, cfg.sigma_min)
+                    a_sig = cfg.alpha if cfg.alpha_sigma is None else cfg.alpha_sigma
+                    sig = np.maximum(sig + a_sig * gsig, cfg.sigma_min)
         elif cfg.method == "reps":
-            mu, sig = _reps_update(th, R, cfg.epsilon, cfg.sigma_min)
+            mu, sig = _reps_update(th, R, mu, sig, cfg.epsilon, cfg.sigma_min)
         else:
             for t in np.flatnonzero(live):
                 self.es[t].tell(list(theta[t]), list(-returns[t]))
@@ -187,10 +197,15 @@ class _Trials:
         self.diverged_at[mask] = it
 
 
-def _reps_update(theta, returns, epsilon, sigma_min):
-    """Episodic REPS: weights exp(R / eta) with eta from the dual under KL(p_new||p) <= eps."""
+def _reps_update(theta, returns, mu_old, sigma_old, epsilon, sigma_min):
+    """Episodic REPS: weights exp(R / eta) with eta from the dual under KL(p_new||p) <= eps,
+    then a weighted maximum-likelihood fit of the Gaussian.
+
+    The variance is taken about the old mean and its effective sample size is corrected
+    (weighted variance of 25 samples in 10 dimensions otherwise collapses sigma within a few
+    iterations, a known failure of the plain weighted ML fit)."""
     mus, sigs = [], []
-    for th, r in zip(theta, returns, strict=True):
+    for th, r, m_old, s_old in zip(theta, returns, mu_old, sigma_old, strict=True):
         a = r - r.max()
         scale = max(float(np.std(a)), 1e-12)
 
@@ -202,9 +217,10 @@ def _reps_update(theta, returns, epsilon, sigma_min):
         w = np.exp(a / (np.exp(res.x) * scale))
         w /= w.sum()
         mu = w @ th
-        var = w @ (th - mu) ** 2
+        n_eff = 1.0 / np.sum(w**2)
+        var = (w @ (th - m_old) ** 2) * n_eff / max(n_eff - 1.0, 1.0)
         mus.append(mu)
-        sigs.append(np.maximum(np.sqrt(var), sigma_min))
+        sigs.append(np.clip(np.sqrt(var), sigma_min, None))
     return np.array(mus), np.array(sigs)
 
 

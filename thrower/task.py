@@ -167,6 +167,13 @@ class ThrowTask:
         """
         thetas = self._check(thetas)
         q_des, qd_des = self.dmp.rollout(thetas)
+        return self.rollout_desired(q_des, qd_des)
+
+    def rollout_desired(self, q_des: np.ndarray, qd_des: np.ndarray) -> dict[str, np.ndarray]:
+        """As :meth:`rollout`, for arbitrary desired trajectories (B, steps, 2) (no DMP)."""
+        q_des, qd_des = np.asarray(q_des, dtype=float), np.asarray(qd_des, dtype=float)
+        if q_des.shape != qd_des.shape or q_des.shape[1:] != (self.dmp.steps, 2):
+            raise InputError(f"desired trajectories must be (B, {self.dmp.steps}, 2)")
         sim = self.simulate(q_des, qd_des)
         qpos, qvel = sim["qpos"], sim["qvel"]
         q = qpos[..., self._arm_q]
@@ -180,7 +187,7 @@ class ThrowTask:
         with np.errstate(over="ignore", invalid="ignore"):
             reward = -1e4 * dist**2 - 1e-4 * np.sum(u**2, axis=(1, 2))
         unstable = sim["unstable"] | ~np.isfinite(reward)
-        b = thetas.shape[0]
+        b = q_des.shape[0]
         return {
             "time": np.broadcast_to(np.arange(self.dmp.steps) * self.dmp.dt, (b, self.dmp.steps)),
             "q": q, "qd": qd, "u": u, "q_des": q_des, "qd_des": qd_des,
