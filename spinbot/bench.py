@@ -34,9 +34,8 @@ def run(samples: int = 5000, trajectories: int = 200, threads: int = 0, repeats:
         for _ in generate(cfg):
             pass
 
-    t_gen = _best(gen, repeats)
 
-    model = build_model()
+    model = build_model(scene=False)
     model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT  # as generate does
     b = mjbatch.Batch(model, nsim=trajectories, nthread=threads)
 
@@ -45,9 +44,13 @@ def run(samples: int = 5000, trajectories: int = 200, threads: int = 0, repeats:
         b.qpos[:, 2] = 0.5
         b.step(nstep=samples)
 
-    t_bare = _best(bare, repeats)
+    # interleaved, best of each: this machine is shared, and load drifts between runs
+    t_gen = t_bare = np.inf
+    for _ in range(repeats):
+        t_gen = min(t_gen, _best(gen, 1))
+        t_bare = min(t_bare, _best(bare, 1))
 
-    m1 = build_model()
+    m1 = build_model(scene=False)
     d = mujoco.MjData(m1)
     log = np.empty((loop_samples, 12))
 

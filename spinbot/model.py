@@ -81,9 +81,11 @@ class SpinbotParams:
         return dataclasses.asdict(self)
 
 
-def load_spec() -> mujoco.MjSpec:
-    """A fresh MjSpec of the Spinbot scene (robot + floor, light, cameras)."""
-    return mujoco.MjSpec.from_file(str(model_path("spinbot", "scene.xml")))
+def load_spec(scene: bool = True) -> mujoco.MjSpec:
+    """A fresh MjSpec of the Spinbot scene (robot + floor, light, cameras), or of the robot
+    alone (``scene=False``: what data generation simulates, a little faster)."""
+    return mujoco.MjSpec.from_file(str(model_path("spinbot", "scene.xml" if scene else
+                                                  "spinbot.xml")))
 
 
 def read_params(model: mujoco.MjModel) -> SpinbotParams:
@@ -184,10 +186,11 @@ def apply_overrides(
 def build_model(**overrides) -> mujoco.MjModel:
     """Compile the Spinbot scene with optional overrides (see :func:`apply_overrides`).
 
-    ``end_effector`` (a name from :mod:`spinbot.effectors`) mounts an effector at site E.
+    ``end_effector`` (a name from :mod:`spinbot.effectors`) mounts an effector at site E;
+    ``scene=False`` compiles the robot without floor, light and cameras.
     """
     effector = overrides.pop("end_effector", None)
-    spec = load_spec()
+    spec = load_spec(scene=overrides.pop("scene", True))
     if effector:
         from spinbot.effectors import mount
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import mujoco
@@ -131,32 +132,38 @@ class Simulator:
         self._kd = np.asarray(self.params.kd)
         self._gcomp = gravity_compensation(self.params)
 
-    def reset(self, q0: np.ndarray, qd0: np.ndarray) -> None:
-        n = q0.shape[0]
-        self.batch.reset(ids=np.arange(n), stage=mujoco.mjtStage.mjSTAGE_NONE)
-        self.batch.qpos[:n] = q0
-        self.batch.qvel[:n] = qd0
+    def reset(self, q0: np.ndarray, qd0: np.ndarray, ids: np.ndarray | None = None) -> None:
+        ids = np.arange(q0.shape[0]) if ids is None else np.asarray(ids)
+        self.batch.reset(ids=ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        self.batch.qpos[ids] = q0
+        self.batch.qvel[ids] = qd0
 
-    def run(self, q_des: np.ndarray, qd_des: np.ndarray) -> dict[str, np.ndarray]:
-        """Step simulations 0..B-1 along desired (B, n, 3) trajectories, one step a sample."""
+    def run(self, q_des: np.ndarray, qd_des: np.ndarray, ids: np.ndarray | None = None,
+            out: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+        """Step simulations ``ids`` (default 0..B-1) along desired (B, n, 3) trajectories,
+        one step a sample; ``out`` may give C-contiguous buffers for 'sensordata', 'qacc' and
+        'actuator_force' of shape (B, n, ...) to record into."""
         b, n, _ = q_des.shape
-        ctrl = self._kp * q_des + self._kd * qd_des + self._gcomp
-        out = self.batch.rollout(
-            n, control=ctrl, record=("sensordata", "qacc", "actuator_force"), ids=np.arange(b)
-        )
-        sens = out["sensordata"]
-        status = self.batch.status[:b]
+        ids = np.arange(b) if ids is None else np.asarray(ids)
+        ctrl = self._kp * q_des
+        ctrl += self._kd * qd_des
+        ctrl += self._gcomp
+        rec = self.batch.rollout(n, control=ctrl, record=("sensordata", "qacc", "actuator_force"),
+                                 ids=ids, out=out)
+        status = self.batch.status[ids]
         if np.any(status != 0):
-            bad = int(np.flatnonzero(status)[0])
+            bad = int(ids[np.flatnonzero(status)[0]])
             raise InputError(
                 f"simulation {bad} failed: {self.batch.error(bad) or 'MuJoCo warning'}"
             )
-        return {
-            "q": sens[..., self._sens[:3]],
-            "qd": sens[..., self._sens[3:]],
-            "qdd": out["qacc"][..., :3],
-            "u": out["actuator_force"],
-        }
+        return rec
+
+    def split(self, rec: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Views q, qd, qdd, u (B, n, 3) of recorded buffers (no copies)."""
+        sens = rec["sensordata"]
+        p, v = self._sens[0], self._sens[3]
+        return {"q": sens[..., p : p + 3], "qd": sens[..., v : v + 3],
+                "qdd": rec["qacc"][..., :3], "u": rec["actuator_force"]}
 
 
 def generate(config: GenerateConfig, progress: bool = False) -> Iterator[Dataset]:
@@ -165,7 +172,7 @@ def generate(config: GenerateConfig, progress: bool = False) -> Iterator[Dataset
     The chunking depends only on the configuration, so results are identical for any
     thread count.
     """
-    model = build_model(**config.overrides)
+    model = build_model(**config.overrides, scene=False)
     params = read_params(model)
     dt = float(model.opt.timestep)
     limits = trajectory_limits(model, config.margin)
@@ -177,6 +184,7 @@ def generate(config: GenerateConfig, progress: bool = False) -> Iterator[Dataset
     per_chunk = max(1, min(config.trajectories, CHUNK_SAMPLES // config.samples))
     steps_per_piece = max(1, min(config.samples, CHUNK_SAMPLES // per_chunk))
     sim = Simulator(model, nsim=per_chunk, threads=config.threads)
+    nsens = model.nsensordata
     full_range = joint_ranges(model)
     meta = metadata(config, params)
 
@@ -185,6 +193,7 @@ def generate(config: GenerateConfig, progress: bool = False) -> Iterator[Dataset
         from tqdm import tqdm
 
         bar = tqdm(total=config.total, unit="sample", unit_scale=True, desc="generate")
+    pool = ThreadPoolExecutor(max_workers=1)
     try:
         for first in range(0, config.trajectories, per_chunk):
             ids = np.arange(first, min(first + per_chunk, config.trajectories))
@@ -192,17 +201,35 @@ def generate(config: GenerateConfig, progress: bool = False) -> Iterator[Dataset
             t_all = np.arange(config.samples) * dt
             q0, qd0 = exc.evaluate(t_all[:1])
             sim.reset(q0[:, 0], qd0[:, 0])
-            pieces = []
+            b = len(ids)
+            bufs = {"sensordata": np.empty((b, config.samples, nsens)),
+                    "qacc": np.empty((b, config.samples, model.nv)),
+                    "actuator_force": np.empty((b, config.samples, model.nu))}
             for s in range(0, config.samples, steps_per_piece):
                 t = t_all[s : s + steps_per_piece]
-                q_des, qd_des = exc.evaluate(t)
-                pieces.append(sim.run(q_des, qd_des))
+                # groups of simulations: the next group's desired trajectories are evaluated
+                # in numpy while MuJoCo's threads simulate this one (both release the GIL),
+                # and each group records straight into its contiguous rows of the buffers
+                groups = np.array_split(np.arange(b), min(4, b))
+                piece = bufs if len(t) == config.samples else None
+                if piece is None:
+                    piece = {k: np.empty((b, len(t), v.shape[2])) for k, v in bufs.items()}
+                nxt = _subset(exc, groups[0]).evaluate(t)
+                for gi, g in enumerate(groups):
+                    out = {k: v[g[0] : g[-1] + 1] for k, v in piece.items()}
+                    running = pool.submit(sim.run, *nxt, g, out)
+                    if gi + 1 < len(groups):
+                        nxt = _subset(exc, groups[gi + 1]).evaluate(t)
+                    running.result()
+                if piece is not bufs:  # a long trajectory simulated in several pieces
+                    for k, v in piece.items():
+                        bufs[k][:, s : s + len(t)] = v
                 if bar is not None:
-                    bar.update(len(ids) * len(t))
-            log = {k: np.concatenate([p[k] for p in pieces], axis=1) for k in pieces[0]}
+                    bar.update(b * len(t))
+            log = sim.split(bufs)
             _check_ranges(log["q"], full_range)
             _postprocess(log, config, rng, dt)
-            b, n = len(ids), config.samples
+            n = config.samples
             yield Dataset(
                 t=np.tile(t_all, b),
                 traj=np.repeat(ids, n),
@@ -213,6 +240,7 @@ def generate(config: GenerateConfig, progress: bool = False) -> Iterator[Dataset
                 meta=meta,
             )
     finally:
+        pool.shutdown(wait=True)
         if bar is not None:
             bar.close()
 

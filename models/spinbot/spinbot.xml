@@ -87,9 +87,6 @@
     <jointvel name="q1_vel" joint="q1"/>
     <jointvel name="q2_vel" joint="q2"/>
     <jointvel name="q3_vel" joint="q3"/>
-    <jointactuatorfrc name="u1_frc" joint="q1"/>
-    <jointactuatorfrc name="u2_frc" joint="q2"/>
-    <jointactuatorfrc name="u3_frc" joint="q3"/>
   </sensor>
 
   <keyframe>
