@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test lint clean
+.PHONY: demo test
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -20,9 +20,3 @@ demo: $(STAMP)
 test: $(STAMP)
 	bash scripts/gl-check.sh
 	$(PY) -m pytest -q
-
-lint: $(STAMP)
-	$(PY) -m ruff check .
-
-clean:
-	rm -rf $(VENV) results build dist

@@ -3,6 +3,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import hw5  # noqa: F401  first: chooses the headless GL backend before anything imports mujoco
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -11,8 +12,7 @@ COURSE_DATA = ROOT.parent / "shared" / "data" / "spinbotdata.txt"
 
 def run_cli(module: str, *args: str, cwd=None, check=False) -> subprocess.CompletedProcess:
     """Run ``python -m module args`` and capture its output."""
-    env = dict(os.environ)
-    env.setdefault("MUJOCO_GL", "egl")
+    env = dict(os.environ)  # the CLIs choose their GL backend themselves
     proc = subprocess.run(
         [sys.executable, "-m", module, *args], cwd=cwd, capture_output=True, text=True, env=env,
         timeout=600,

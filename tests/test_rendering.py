@@ -22,8 +22,16 @@ def good_theta():
     return res["best_theta"], res["best_return"]
 
 
-def test_backend_is_headless():
-    assert gl.choose_backend() in ("egl", "osmesa", "glfw", "glx") or gl.choose_backend()
+def test_backend_choice(monkeypatch):
+    monkeypatch.delenv("MUJOCO_GL", raising=False)
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert gl.choose_backend() == "egl"  # libEGL is installed here (scripts/gl-check.sh)
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")
+    assert gl.choose_backend() == "osmesa"  # the user's choice wins
+    monkeypatch.setenv("MUJOCO_GL", "")
+    monkeypatch.setenv("DISPLAY", ":0")
+    assert gl.choose_backend() is None  # a desktop keeps MuJoCo's default
 
 
 def _red_pixels(frame):
