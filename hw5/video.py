@@ -35,11 +35,13 @@ def check_path(path: str | os.PathLike) -> Path:
 
 
 @contextlib.contextmanager
-def renderer(model, width: int, height: int) -> Iterator:
-    """A mujoco.Renderer that is closed explicitly; a clear error when no GL backend works."""
+def renderer(model, width: int, height: int, tile: bool = False) -> Iterator:
+    """A mujoco.Renderer that is closed explicitly; a clear error when no GL backend works.
+    ``tile``: a part of a larger frame, exempt from the multiple-of-16 rule."""
     import mujoco
 
-    check_size(width, height, model)
+    if not tile:
+        check_size(width, height, model)
     try:
         r = mujoco.Renderer(model, height=height, width=width)
     except Exception as exc:  # noqa: BLE001 - the GL stack raises many kinds

@@ -101,3 +101,20 @@ def test_invalid_mujoco_gl_is_reported(tmp_path):
                         "20", "--width", "64", "--height", "48"], cwd=tmp_path, env=env,
                        capture_output=True, text=True)
     assert "not a MuJoCo GL backend" in r.stderr
+
+
+def test_learning_grid_from_a_run(tmp_path):
+    run = tmp_path / "run"
+    run_cli("thrower", "train", "--out", str(run), "--trials", "1", "--iterations", "3",
+            "--episodes", "5", check=True)
+    out = tmp_path / "grid.mp4"
+    r = run_cli("thrower", "render", "--from", str(run), "--iterations", "0,2,3", "--grid",
+                "--width", "320", "--height", "240", "--stride", "10", "--out", str(out),
+                check=True)
+    frames = iio.imread(out)
+    assert frames.shape[1:] == (240, 320, 3) and frames.shape[0] == 11 + 6
+    assert "wrote" in r.stdout
+    # four tiles (3 iterations + the best throw): the quadrants all show a scene
+    for tile in (frames[5, :120, :160], frames[5, :120, 160:], frames[5, 120:, :160],
+                 frames[5, 120:, 160:]):
+        assert tile.std() > 5

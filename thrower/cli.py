@@ -26,7 +26,7 @@ def _theta(text: str) -> list[float]:
 
 
 def _task_args(p):
-    p.add_argument("--substeps", type=int, default=2,
+    p.add_argument("--substeps", type=int, default=3,
                    help="physics steps per 0.01 s control step (timestep 0.01/substeps s)")
     p.add_argument("--no-gravity-compensation", action="store_true",
                    help="let gravity act on the arm (default: compensated, as the course's toy)")
@@ -118,6 +118,9 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--iterations", default=None, metavar="I1,I2,...",
                    help="with --from a run folder: also show the mean throw (mu) at these "
                         "iterations of the best configuration, to show learning")
+    v.add_argument("--grid", action="store_true",
+                   help="with --iterations: show the throws side by side in a grid, in sync, "
+                        "instead of one after another")
     _task_args(v)
 
     x = sub.add_parser("explore", help="5.4a: parameter-space vs action-space exploration",
@@ -263,8 +266,16 @@ def _cmd_render(a) -> int:
     for th in thetas:
         if th.shape != (10,) or not np.all(np.isfinite(th)):
             raise InputError("theta must have 10 finite values")
-    info = render_throws(a.out, task, thetas, labels, width=a.width, height=a.height,
-                         stride=a.stride, text=not a.no_text)
+    if a.grid:
+        if a.iterations is None:
+            raise InputError("--grid needs --iterations")
+        from thrower.render import render_grid
+
+        info = render_grid(a.out, task, thetas, labels, width=a.width, height=a.height,
+                           stride=a.stride, text=not a.no_text)
+    else:
+        info = render_throws(a.out, task, thetas, labels, width=a.width, height=a.height,
+                             stride=a.stride, text=not a.no_text)
     print(f"wrote {info['path']}: {info['frames']} frames {a.width}x{a.height} at "
           f"{info['fps']:.0f} fps, rendered at {info['render_fps']:.1f} frames/s")
     return 0

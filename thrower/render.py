@@ -88,6 +88,34 @@ def render_throws(path: str | os.PathLike, task: ThrowTask, thetas: list[np.ndar
     return info
 
 
+def render_grid(path: str | os.PathLike, task: ThrowTask, thetas: list[np.ndarray],
+                labels: list[str], *, width: int = 640, height: int = 480, stride: int = 2,
+                text: bool = True, camera: str = "side") -> dict:
+    """Several throws side by side in a grid, played in sync (to show learning)."""
+    path = video.check_path(path)
+    n = len(thetas)
+    cols = int(np.ceil(np.sqrt(n)))
+    rows = int(np.ceil(n / cols))
+    tw, th = width // cols, height // rows
+    video.check_size(width, height, task.model)
+    with video.renderer(task.model, tw, th, tile=True) as rend:
+        gens = [throw_frames(task, t, rend, camera=camera, stride=stride, text=text, label=lab)
+                for t, lab in zip(thetas, labels, strict=True)]
+
+        def frames():
+            for tiles in zip(*gens, strict=True):
+                canvas = np.full((height, width, 3), 30, dtype=np.uint8)
+                for i, tile in enumerate(tiles):
+                    r, c = divmod(i, cols)
+                    canvas[r * th : (r + 1) * th, c * tw : (c + 1) * tw] = tile
+                yield canvas
+
+        info = video.write(path, frames(), fps=100.0 / stride)
+    info.update(fps=100.0 / stride, width=width, height=height,
+                render_fps=info["frames"] / max(info["seconds"], 1e-9), grid=[rows, cols])
+    return info
+
+
 def target_pixel(task: ThrowTask, width: int, height: int, camera: str = "side") -> np.ndarray:
     """Pixel (col, row) of the target in the camera image (for tests and overlays)."""
     m = task.model

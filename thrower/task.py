@@ -49,7 +49,7 @@ class ThrowConfig:
     release_step: int = 50
     target: tuple[float, float] = (2.0, 1.0)
     measure: str = "final"
-    substeps: int = 2
+    substeps: int = 3
     dmp: DMP = field(default_factory=lambda: COURSE)
     threads: int = 0
 
