@@ -132,8 +132,9 @@ def thrower_physics(motors: bool = True) -> ThrowerPhysics:
             act.biasprm = [0.0] * 10
             act.ctrllimited = 1
             act.ctrlrange = [-THROWER_TORQUE_LIMIT, THROWER_TORQUE_LIMIT]
-    spec.compile()
+    timestep = spec.compile().opt.timestep
     physics = ThrowerPhysics.from_xml_string(spec.to_xml())
+    physics.model.opt.timestep = timestep  # exact (the XML round trip rounds 0.01/3)
     return physics
 
 
