@@ -52,3 +52,13 @@ def progress_enabled(flag: bool | None = None) -> bool:
     if flag is not None:
         return flag
     return sys.stderr.isatty()
+
+
+def add_video_args(p: argparse.ArgumentParser, stride: int, stride_help: str) -> None:
+    """--out, --width, --height, --stride, --no-text for the render commands."""
+    p.add_argument("--out", type=__import__("pathlib").Path, required=True,
+                   help="video file: .mp4 (H.264) or .gif")
+    p.add_argument("--width", type=int, default=640, help="pixels, a multiple of 16")
+    p.add_argument("--height", type=int, default=480, help="pixels, a multiple of 16")
+    p.add_argument("--stride", type=int, default=stride, help=stride_help)
+    p.add_argument("--no-text", action="store_true", help="no text overlay")

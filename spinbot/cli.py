@@ -104,7 +104,6 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("render", help="play back a dataset (or a generated trajectory) as video",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    r.add_argument("--out", type=Path, required=True, help="video file: .mp4 or .gif")
     r.add_argument("--data", type=Path, default=None,
                    help="dataset to play back (default: generate one with the options below)")
     r.add_argument("--samples", type=int, default=2000, help="generated samples (500 Hz)")
@@ -112,11 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=int, default=0, help="generated: random seed")
     r.add_argument("--end-effector", default=None, help="mount an end effector (gripper, racket)")
     r.add_argument("--index", type=int, default=None, help="trajectory index to show (default: first)")
-    r.add_argument("--width", type=int, default=640, help="pixels, a multiple of 16")
-    r.add_argument("--height", type=int, default=480, help="pixels, a multiple of 16")
-    r.add_argument("--stride", type=int, default=10,
-                   help="one frame every STRIDE samples (10 at 500 Hz = 50 fps, real time)")
-    r.add_argument("--no-text", action="store_true", help="no overlay")
+    hcli.add_video_args(r, 10, "one frame every STRIDE samples (10 at 500 Hz = 50 fps, real time)")
 
     b = sub.add_parser("bench", help="generation throughput vs bare physics and a Python loop",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)

@@ -59,17 +59,29 @@ def _search_args(p):
     p.add_argument("--seed", type=int, default=0, help="master seed")
 
 
+def _theta_source(p) -> None:
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--theta", type=_theta, default=None, metavar="W1,...,W10",
+                     help="the 10 DMP weights (default: zeros)")
+    src.add_argument("--from", dest="from_path", type=Path, default=None,
+                     help="a best_theta.json, or a run folder (train/homework output) holding one")
+
+
+def _protocol_args(p, iterations: int = 100, trials: int = 10) -> None:
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--trials", type=int, default=trials, help="independent trials")
+    p.add_argument("--iterations", type=int, default=iterations, help="iterations per trial")
+    p.add_argument("--episodes", type=int, default=25, help="episodes (rollouts) per iteration")
+    p.add_argument("--seed", type=int, default=0, help="master seed")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = hcli.Parser(prog=PROG, description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     fmt = argparse.ArgumentDefaultsHelpFormatter
     r = sub.add_parser("rollout", help="one throw: reward and where the ball ends up",
                        formatter_class=fmt)
-    src = r.add_mutually_exclusive_group()
-    src.add_argument("--theta", type=_theta, default=None, metavar="W1,...,W10",
-                     help="the 10 DMP weights (default: zeros)")
-    src.add_argument("--from", dest="from_path", type=Path, default=None,
-                     help="a best_theta.json or a run folder holding one")
+    _theta_source(r)
     r.add_argument("--json", action="store_true", help="print JSON")
     _task_args(r)
 
@@ -83,38 +95,23 @@ def build_parser() -> argparse.ArgumentParser:
 
     h = sub.add_parser("homework", help="5.3b-e and the method comparison: curves, summary, figures",
                        formatter_class=fmt)
-    h.add_argument("--out", type=Path, required=True, help="output folder")
-    h.add_argument("--trials", type=int, default=10)
-    h.add_argument("--iterations", type=int, default=100)
-    h.add_argument("--episodes", type=int, default=25)
-    h.add_argument("--seed", type=int, default=0)
+    _protocol_args(h)
     h.add_argument("--no-compare", action="store_true", help="skip the method comparison")
-    h.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None)
+    h.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="progress bar (default: on a terminal)")
     _task_args(h)
 
     c = sub.add_parser("compare", help="the method comparison only (PG, natural, REPS, CMA-ES)",
                        formatter_class=fmt)
-    c.add_argument("--out", type=Path, required=True, help="output folder")
-    c.add_argument("--trials", type=int, default=10)
-    c.add_argument("--iterations", type=int, default=100)
-    c.add_argument("--episodes", type=int, default=25)
-    c.add_argument("--seed", type=int, default=0)
-    c.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None)
+    _protocol_args(c)
+    c.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="progress bar (default: on a terminal)")
     _task_args(c)
 
     v = sub.add_parser("render", help="offscreen video of a throw (MP4 H.264 or GIF)",
                        formatter_class=fmt)
-    vsrc = v.add_mutually_exclusive_group()
-    vsrc.add_argument("--theta", type=_theta, default=None, metavar="W1,...,W10",
-                      help="the 10 DMP weights (default: zeros)")
-    vsrc.add_argument("--from", dest="from_path", type=Path, default=None,
-                      help="a best_theta.json, or a run folder (train/homework output)")
-    v.add_argument("--out", type=Path, required=True, help="video file: .mp4 or .gif")
-    v.add_argument("--width", type=int, default=640, help="pixels, a multiple of 16")
-    v.add_argument("--height", type=int, default=480, help="pixels, a multiple of 16")
-    v.add_argument("--stride", type=int, default=2,
-                   help="render every STRIDE-th 100 Hz sample; video plays in real time")
-    v.add_argument("--no-text", action="store_true", help="no overlay (time, reward, distance)")
+    _theta_source(v)
+    hcli.add_video_args(v, 2, "render every STRIDE-th 100 Hz sample; the video plays in real time")
     v.add_argument("--iterations", default=None, metavar="I1,I2,...",
                    help="with --from a run folder: also show the mean throw (mu) at these "
                         "iterations of the best configuration, to show learning")
@@ -125,12 +122,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     x = sub.add_parser("explore", help="5.4a: parameter-space vs action-space exploration",
                        formatter_class=fmt)
-    x.add_argument("--out", type=Path, required=True, help="output folder")
-    x.add_argument("--iterations", type=int, default=60)
-    x.add_argument("--episodes", type=int, default=25)
-    x.add_argument("--trials", type=int, default=5)
+    _protocol_args(x, iterations=60, trials=5)
     x.add_argument("--sigma", type=float, default=10.0, help="parameter noise std per weight")
-    x.add_argument("--seed", type=int, default=0)
     _task_args(x)
 
     b = sub.add_parser("bench", help="rollouts/s of rewards() vs bare Batch.rollout vs a Python loop",

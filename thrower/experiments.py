@@ -16,8 +16,8 @@ from thrower.task import ThrowTask
 
 def homework_configs(trials: int = 10, iterations: int = 100, episodes: int = 25,
                      seed: int = 0) -> dict[str, SearchConfig]:
-    """5.3b-e: the five configurations of the sweep, plus learned sigma with a slower sigma
-    step (the same seed for all: common random numbers for the first iteration)."""
+    """5.3b-e: the five configurations of the sweep (the same seed for all: common random
+    numbers for the first iteration)."""
     kw = dict(trials=trials, iterations=iterations, episodes=episodes, seed=seed, sigma0=10.0)
     return {
         "b_alpha0.1_nobaseline": SearchConfig(alpha=0.1, baseline="none", **kw),
@@ -26,17 +26,16 @@ def homework_configs(trials: int = 10, iterations: int = 100, episodes: int = 25
         "d_alpha0.4_baseline": SearchConfig(alpha=0.4, baseline="mean", **kw),
         "e_alpha0.4_learned_sigma": SearchConfig(alpha=0.4, baseline="mean", learn_sigma=True,
                                                  sigma_min=1.0, **kw),
-        "e_alpha0.4_learned_sigma_slow": SearchConfig(alpha=0.4, baseline="mean",
-                                                      learn_sigma=True, alpha_sigma=0.01,
-                                                      sigma_min=1.0, **kw),
     }
 
 
 def compare_configs(trials: int = 10, iterations: int = 100, episodes: int = 25,
                     seed: int = 0) -> dict[str, SearchConfig]:
     kw = dict(trials=trials, iterations=iterations, episodes=episodes, seed=seed, sigma0=10.0)
-    return {
-        "pg_alpha0.4_baseline": SearchConfig(alpha=0.4, baseline="mean", **kw),
+    return {  # e' first: it completes the 5.3e figure
+        "e_alpha0.4_learned_sigma_slow": SearchConfig(alpha=0.4, baseline="mean",
+                                                      learn_sigma=True, alpha_sigma=0.01,
+                                                      sigma_min=1.0, **kw),
         "pg_alpha0.4_optimal_baseline": SearchConfig(alpha=0.4, baseline="optimal", **kw),
         "natural_alpha0.004": SearchConfig(method="natural", alpha=0.004, baseline="mean", **kw),
         "reps_eps1": SearchConfig(method="reps", epsilon=1.0, sigma_min=0.1, **kw),
@@ -141,7 +140,7 @@ def homework(out: Path, task: ThrowTask | None = None, *, trials=10, iterations=
         res_cmp = run_many(list(cmp.values()), task.rewards, task.dmp.n_weights, progress=progress)
         t_cmp = time.perf_counter() - t0
         results.update(zip(cmp, res_cmp, strict=True))
-    figures = [plot_curves(results, keys, out / name, title)
+    figures = [plot_curves(results, [k for k in keys if k in results], out / name, title)
                for name, (keys, title) in FIGURES.items()]
     if cmp:
         figures.append(plot_curves(results, ["c_alpha0.1_baseline", "d_alpha0.4_baseline",
@@ -158,8 +157,8 @@ def homework(out: Path, task: ThrowTask | None = None, *, trials=10, iterations=
         "timing_s": {"homework_sweep": t_hw, "comparison": t_cmp,
                      "rollouts_homework": int(sum(c.trials * c.iterations * c.episodes
                                                   for c in hw.values()))},
-        "note": "homework_sweep covers 5.3b-e (six configurations: the five of the homework "
-                "and learned sigma with alpha_sigma 0.01)",
+        "note": "homework_sweep: the five configurations of 5.3b-e; comparison: learned sigma "
+                "with alpha_sigma 0.01, baselines, natural gradient, REPS, CMA-ES",
         "configurations": summary,
         "best": {"configuration": best_key, "return": summary[best_key]["best_return"],
                  "theta": summary[best_key]["best_theta"]},
