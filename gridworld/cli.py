@@ -28,7 +28,7 @@ def _reward(text: str) -> tuple[str, float]:
     try:
         return sym.strip(), float(val)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"reward: expected SYMBOL=VALUE, got {text!r}")
+        raise argparse.ArgumentTypeError(f"reward: expected SYMBOL=VALUE, got {text!r}") from None
 
 
 def _add_model_args(p):
@@ -102,6 +102,7 @@ def _mdp(a):
 
 def _solve(a) -> dict:
     from gridworld import answers, solvers
+    from gridworld.mdp import ACTIONS
 
     if (a.horizon is None) == (a.gamma is None):
         raise InputError("give exactly one of --horizon (finite) and --gamma (discounted)")
@@ -109,7 +110,7 @@ def _solve(a) -> dict:
     settings = {"map": str(a.map) if a.map else "apartment", "stochastic": a.stochastic,
                 "noise": vars(m.noise) if m.noise else None, "rewards_override": dict(a.reward),
                 "method": a.method, "tie_rule": "stay, then lowest ID (down, right, up, left)"}
-    out = {"settings": settings, "actions": list(__import__("gridworld.mdp").mdp.ACTIONS)}
+    out = {"settings": settings, "actions": list(ACTIONS)}
     shape = m.shape
     if a.horizon is not None:
         if a.horizon < 1:
@@ -207,7 +208,7 @@ def _cmd_horizon(a) -> int:
     try:
         r, c = (int(x) for x in a.state.split(","))
     except ValueError:
-        raise InputError(f"--state must be ROW,COL (counted from 1), got {a.state!r}")
+        raise InputError(f"--state must be ROW,COL (counted from 1), got {a.state!r}") from None
     rows, cols = m.shape
     if not (1 <= r <= rows and 1 <= c <= cols):
         raise InputError(f"state ({r},{c}) is outside the {rows} x {cols} map (rows and columns "

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.colors import ListedColormap, SymLogNorm
 
-from hw5.plotting import plt, save
 from gridworld.mdp import ARROWS
+from hw5.plotting import plt, save
 
 COLORS = {".": "#f4f4f4", "O": "#d62728", "D": "#8c564b", "W": "#1f77b4", "C": "#ff7f0e",
           "T": "#2ca02c"}

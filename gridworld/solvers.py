@@ -21,8 +21,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from hw5.errors import InputError
 from gridworld.mdp import GridMDP
+from hw5.errors import InputError
 
 TIE_TOL = 1e-9
 TIE_ORDER = (4, 0, 1, 2, 3)  # preference among equally good actions

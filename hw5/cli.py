@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 from hw5.errors import HW5Error
 
@@ -38,7 +39,7 @@ def floats(text: str, n: int | None = None, name: str = "value") -> list[float]:
     try:
         vals = [float(x) for x in text.split(",") if x.strip() != ""]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{name}: expected comma-separated numbers, got {text!r}")
+        raise argparse.ArgumentTypeError(f"{name}: expected comma-separated numbers, got {text!r}") from None
     if n is not None:
         if len(vals) == 1:
             vals = vals * n
@@ -56,7 +57,7 @@ def progress_enabled(flag: bool | None = None) -> bool:
 
 def add_video_args(p: argparse.ArgumentParser, stride: int, stride_help: str) -> None:
     """--out, --width, --height, --stride, --no-text for the render commands."""
-    p.add_argument("--out", type=__import__("pathlib").Path, required=True,
+    p.add_argument("--out", type=Path, required=True,
                    help="video file: .mp4 (H.264) or .gif")
     p.add_argument("--width", type=int, default=640, help="pixels, a multiple of 16")
     p.add_argument("--height", type=int, default=480, help="pixels, a multiple of 16")

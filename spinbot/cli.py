@@ -26,7 +26,8 @@ def _noise(text: str) -> dict:
         try:
             v = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"noise: expected a number or key=value list, got {text!r}")
+            raise argparse.ArgumentTypeError(
+                f"noise: expected a number or key=value list, got {text!r}") from None
         return {k: v for k in NOISE_KEYS}
     out = {}
     for part in text.split(","):
@@ -37,7 +38,7 @@ def _noise(text: str) -> dict:
         try:
             out[key] = float(val)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"noise: {key} needs a number, got {val!r}")
+            raise argparse.ArgumentTypeError(f"noise: {key} needs a number, got {val!r}") from None
     return out
 
 
@@ -140,9 +141,9 @@ def _generate(a) -> int:
         noise=a.noise, differentiate=a.differentiate, savgol_window=a.savgol_window,
         savgol_order=a.savgol_order, fmax=a.fmax, threads=a.threads, overrides=overrides,
     )
-    from spinbot.dataset import _check_format
+    from spinbot.dataset import check_format
 
-    _check_format(a.out)
+    check_format(a.out)
     params = read_params(build_model(**overrides))  # validates before any file is opened
     meta = metadata(cfg, params)
     write_chunks(a.out, cfg.total, generate(cfg, progress=hcli.progress_enabled(a.progress)), meta)
@@ -160,7 +161,7 @@ def _identify(a) -> int:
         train, test = ds, dataset.read(a.test)
     else:
         train, test = identify.split_holdout(ds)
-    f = identify.fit(ds if a.test is not None else ds, terms, coulomb_deadband=a.deadband)
+    f = identify.fit(ds, terms, coulomb_deadband=a.deadband)
     f.test_rmse = identify.evaluate(identify.fit(train, terms, coulomb_deadband=a.deadband), test)
     result = f.to_dict()
     result["path"] = str(a.path)

@@ -87,7 +87,8 @@ class Dataset:
 # ---------------------------------------------------------------- writing
 
 
-def _check_format(path: Path) -> str:
+def check_format(path: Path) -> str:
+    """The dataset format of a path from its extension; InputError if unknown."""
     ext = path.suffix.lower()
     if ext not in FORMATS:
         raise InputError(f"{path}: unknown dataset format {ext!r}; use one of {', '.join(FORMATS)}")
@@ -108,7 +109,7 @@ def write_chunks(
     beside the target. Nothing is left at ``path`` if any chunk fails.
     """
     path = Path(path)
-    ext = _check_format(path)
+    ext = check_format(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     meta_json = json.dumps(meta, default=_json_default)
     with atomic_path(path) as tmp:
@@ -255,7 +256,7 @@ def _read_txt(path: Path) -> Dataset:
                 rows.append(np.array(line.split(), dtype=float))
             except ValueError:
                 tok = next(t for t in line.split() if not _is_float(t))
-                raise InputError(f"{path}: line {lineno}: non-numeric entry {tok[:20]!r}")
+                raise InputError(f"{path}: line {lineno}: non-numeric entry {tok[:20]!r}") from None
     if len(rows) != 12:
         raise InputError(
             f"{path}: {len(rows)} rows, expected 12 (q1..q3, qd1..qd3, qdd1..qdd3, u1..u3)"

@@ -3,8 +3,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-import hw5  # noqa: F401  first: chooses the headless GL backend before anything imports mujoco
 import pytest
+
+import hw5  # noqa: F401  first: chooses the headless GL backend before anything imports mujoco
 
 ROOT = Path(__file__).resolve().parents[1]
 COURSE_DATA = ROOT.parent / "shared" / "data" / "spinbotdata.txt"

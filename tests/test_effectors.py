@@ -1,6 +1,5 @@
 """End effectors mounted at E, and what identification makes of them."""
 
-import numpy as np
 import pytest
 
 from hw5.errors import InputError

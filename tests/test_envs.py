@@ -78,7 +78,7 @@ def test_torque_episode_return_matches_course_reward_structure():
 
 def test_tracking_reward_rewards_tracking():
     env = suite.load("spinbot", "tracking", task_kwargs={"random": 1})
-    ts = env.reset()
+    env.reset()
     assert env.task.get_reward(env.physics) > 0.99  # starts on the reference
 
 

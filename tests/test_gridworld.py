@@ -4,7 +4,8 @@ import json
 import numpy as np
 import pytest
 
-from gridworld import answers, maps, mdp as M, solvers
+from gridworld import answers, maps, solvers
+from gridworld import mdp as M
 from hw5.errors import InputError
 from tests.conftest import run_cli
 

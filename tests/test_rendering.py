@@ -10,7 +10,6 @@ from thrower import ThrowTask
 from thrower.render import render_throws, target_pixel
 
 
-
 @pytest.fixture(scope="module")
 def good_theta():
     # find a decent throw quickly and deterministically instead of hard-coding one

@@ -280,7 +280,7 @@ def _iteration_thetas(run: Path, spec: str):
     try:
         its = [int(x) for x in spec.split(",")]
     except ValueError:
-        raise InputError(f"--iterations must be integers, got {spec!r}")
+        raise InputError(f"--iterations must be integers, got {spec!r}") from None
     summary = json.loads((run / "summary.json").read_text()) if (run / "summary.json").is_file() \
         else None
     curves = run / "curves.npz"

@@ -22,7 +22,7 @@ from thrower.task import ThrowTask
 
 def _weights(returns: np.ndarray, epsilon: float) -> np.ndarray:
     mu, _ = _reps_update(np.eye(len(returns))[None], returns[None], np.zeros((1, len(returns))),
-                         np.ones((1, len(returns))), epsilon, 1e-12)
+                         epsilon, 1e-12)
     return mu[0]  # the weights: REPS's weighted mean of the unit vectors
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -126,11 +125,3 @@ def target_pixel(task: ThrowTask, width: int, height: int, camera: str = "side")
     p = mat.T @ (d.site("target").xpos - pos)
     f = 0.5 * height / np.tan(np.deg2rad(m.cam_fovy[cam]) / 2)
     return np.array([width / 2 + f * p[0] / -p[2], height / 2 - f * p[1] / -p[2]])
-
-
-def load_run_theta(path: Path) -> np.ndarray:
-    import json
-
-    if path.is_dir():
-        path = path / "best_theta.json"
-    return np.asarray(json.loads(path.read_text())["theta"], dtype=float)

@@ -180,7 +180,7 @@ class _Trials:
                     a_sig = cfg.alpha if cfg.alpha_sigma is None else cfg.alpha_sigma
                     sig = np.maximum(sig + a_sig * gsig, cfg.sigma_min)
         elif cfg.method == "reps":
-            mu, sig = _reps_update(th, R, mu, sig, cfg.epsilon, cfg.sigma_min)
+            mu, sig = _reps_update(th, R, mu, cfg.epsilon, cfg.sigma_min)
         else:
             for t in np.flatnonzero(live):
                 self.es[t].tell(list(theta[t]), list(-returns[t]))
@@ -197,7 +197,7 @@ class _Trials:
         self.diverged_at[mask] = it
 
 
-def _reps_update(theta, returns, mu_old, sigma_old, epsilon, sigma_min):
+def _reps_update(theta, returns, mu_old, epsilon, sigma_min):
     """Episodic REPS: weights exp(R / eta) with eta from the dual under KL(p_new||p) <= eps,
     then a weighted maximum-likelihood fit of the Gaussian.
 
@@ -205,7 +205,7 @@ def _reps_update(theta, returns, mu_old, sigma_old, epsilon, sigma_min):
     (weighted variance of 25 samples in 10 dimensions otherwise collapses sigma within a few
     iterations, a known failure of the plain weighted ML fit)."""
     mus, sigs = [], []
-    for th, r, m_old, s_old in zip(theta, returns, mu_old, sigma_old, strict=True):
+    for th, r, m_old in zip(theta, returns, mu_old, strict=True):
         a = r - r.max()
         scale = max(float(np.std(a)), 1e-12)
 
