@@ -79,12 +79,17 @@ def write(path: str | os.PathLike, frames: Iterable[np.ndarray], fps: float) -> 
 
 def overlay(img: np.ndarray, lines: list[str], color=(255, 255, 255)) -> np.ndarray:
     """Draw text lines in the top-left corner."""
-    from PIL import Image, ImageDraw
+    from PIL import Image, ImageDraw, ImageFont
 
     im = Image.fromarray(img)
     draw = ImageDraw.Draw(im)
+    size = max(10, img.shape[0] // 30)  # 16 px at 480 lines
+    try:
+        font = ImageFont.load_default(size=size)
+    except TypeError:  # Pillow < 10.1: a fixed bitmap font
+        font = ImageFont.load_default()
     y = 8
     for line in lines:
-        draw.text((10, y), line, fill=color)
-        y += 14
+        draw.text((10, y), line, fill=color, font=font)
+        y += size + 4
     return np.asarray(im)

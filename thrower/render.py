@@ -50,7 +50,7 @@ def throw_frames(task: ThrowTask, theta: np.ndarray, renderer, *, camera: str = 
         for j in range(0, k + 1):
             _add_sphere(renderer.scene, ball3[j], 0.012, TRAIL_HELD if j < rel else TRAIL_FREE)
         if k >= rel:
-            _add_sphere(renderer.scene, ball3[rel], 0.05, (1.0, 1.0, 1.0, 0.6))  # release mark
+            _add_sphere(renderer.scene, ball3[rel], 0.03, (1.0, 1.0, 1.0, 0.8))  # release mark
         img = renderer.render()
         if text:
             t = k * task.dmp.dt
