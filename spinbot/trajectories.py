@@ -87,8 +87,11 @@ def make_excitation(
       duration: trajectory length [s] (sets the chirp's sweep).
       limits: (3, 2) box the desired positions stay in [m, rad, m].
       rng: the random generator.
-      fmax: highest excitation frequency [Hz].
+      fmax: highest excitation frequency [Hz]; the lowest are fixed fractions of it
+        (sinusoids 0.2, chirp start 0.1-0.3, random 0.05).
     """
+    if not (np.isfinite(fmax) and fmax > 0):
+        raise InputError(f"fmax must be a positive frequency [Hz], got {fmax}")
     if family not in FAMILIES:
         raise InputError(f"unknown trajectory {family!r}; choose one of {', '.join(FAMILIES)}")
     limits = np.asarray(limits, dtype=float)
@@ -98,17 +101,18 @@ def make_excitation(
         k = 3
         amp = rng.uniform(0.3, 1.0, (batch, 3, k))
         amp /= amp.sum(axis=-1, keepdims=True)  # sum |a| = 1 bounds |s| by 1
-        freq = rng.uniform(0.2, fmax, (batch, 3, k))
+        freq = rng.uniform(0.2 * fmax, fmax, (batch, 3, k))
         phase = rng.uniform(0, 2 * np.pi, (batch, 3, k))
     elif family == "chirp":
         amp = np.ones((batch, 3, 1))
         freq = np.stack(
-            [rng.uniform(0.1, 0.3, (batch, 3)), rng.uniform(0.6, 1.0, (batch, 3)) * fmax], axis=-1
+            [rng.uniform(0.1, 0.3, (batch, 3)) * fmax, rng.uniform(0.6, 1.0, (batch, 3)) * fmax],
+            axis=-1,
         )
         phase = rng.uniform(0, 2 * np.pi, (batch, 3, 1))
     else:  # random: band-limited Gaussian-like noise, RMS 0.7, soft-limited by tanh
         k = 8
-        freq = rng.uniform(0.05, fmax, (batch, 3, k))
+        freq = rng.uniform(0.05 * fmax, fmax, (batch, 3, k))
         amp = rng.normal(size=(batch, 3, k)) / np.sqrt(1.0 + freq)  # pinkish spectrum
         amp *= 0.7 / np.sqrt(0.5 * np.sum(amp**2, axis=-1, keepdims=True))  # RMS 0.7
         phase = rng.uniform(0, 2 * np.pi, (batch, 3, k))
