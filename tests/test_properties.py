@@ -4,7 +4,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gridworld import maps, mdp as M, solvers
+from gridworld import maps, solvers
+from gridworld import mdp as M
 from spinbot.trajectories import FAMILIES, make_excitation
 
 
