@@ -72,10 +72,13 @@ def test_chunked_generation_matches_single_chunk(monkeypatch):
     whole = generate_dataset(cfg)
     import spinbot.simulate as sim
 
-    monkeypatch.setattr(sim, "CHUNK_SAMPLES", 500)  # one trajectory per chunk, in 2 pieces
+    monkeypatch.setattr(sim, "CHUNK_SAMPLES", 500)  # one trajectory per chunk
     chunks = list(generate(cfg))
     assert len(chunks) == 6
     np.testing.assert_array_equal(np.concatenate([c.signals for c in chunks]), whole.signals)
+    monkeypatch.setattr(sim, "CHUNK_SAMPLES", 150)  # and each trajectory in 3 pieces of time
+    pieces = list(generate(cfg))
+    np.testing.assert_array_equal(np.concatenate([c.signals for c in pieces]), whole.signals)
 
 
 def test_noise_and_savgol():

@@ -51,6 +51,9 @@ def _search_args(p):
     p.add_argument("--alpha", type=float, default=0.1, help="learning rate (pg, natural)")
     p.add_argument("--baseline", default="mean", help="none | mean | optimal")
     p.add_argument("--learn-sigma", action="store_true", help="also learn sigma (pg, natural)")
+    p.add_argument("--alpha-sigma", type=float, default=None,
+                   help="learning rate for sigma (default: --alpha; 0.01 is stable here)")
+    p.add_argument("--epsilon", type=float, default=0.5, help="REPS: KL bound per iteration")
     p.add_argument("--sigma0", type=float, default=10.0, help="initial sigma per weight")
     p.add_argument("--sigma-min", type=float, default=1.0, help="lower bound on a learned sigma")
     p.add_argument("--episodes", type=int, default=25, help="episodes per iteration")
@@ -176,7 +179,8 @@ def _cmd_train(a) -> int:
     from thrower.search import SearchConfig, run_many
 
     cfg = SearchConfig(method=a.method, alpha=a.alpha, baseline=a.baseline,
-                       learn_sigma=a.learn_sigma, sigma0=a.sigma0, sigma_min=a.sigma_min,
+                       learn_sigma=a.learn_sigma, alpha_sigma=a.alpha_sigma, epsilon=a.epsilon,
+                       sigma0=a.sigma0, sigma_min=a.sigma_min,
                        episodes=a.episodes, iterations=a.iterations, trials=a.trials, seed=a.seed)
     task = _task(a)
     t0 = time.perf_counter()

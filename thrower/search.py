@@ -111,6 +111,8 @@ class SearchConfig:
         for name in ("episodes", "iterations", "trials"):
             if getattr(self, name) < 1:
                 raise InputError(f"{name} must be >= 1")
+        if not (math.isfinite(self.epsilon) and self.epsilon > 0):
+            raise InputError(f"epsilon must be > 0, got {self.epsilon}")
         if self.method == "cmaes" and self.episodes < 2:
             raise InputError("cmaes needs at least 2 episodes per iteration")
 
