@@ -222,13 +222,11 @@ class ThrowerEpisodic(base.Task):
     def before_step(self, action, physics):
         theta = np.asarray(action, dtype=float).reshape(1, -1)
         r = self._task.rollout(theta)
-        q_des, qd_des = self._task.dmp.rollout(theta)
-        sim = self._task.simulate(q_des, qd_des)
         reward = float(r["reward"][0])
         self._reward = reward if np.isfinite(reward) and not r["unstable"][0] else -1e12
         self._ball = r["ball_pos"][0, -1].copy()  # b_T, the ball at the throw's last sample
-        physics.data.qpos[:] = sim["qpos"][0, -1]
-        physics.data.qvel[:] = sim["qvel"][0, -1]
+        physics.data.qpos[:] = r["state_qpos"][0, -1]
+        physics.data.qvel[:] = r["state_qvel"][0, -1]
         physics.data.eq_active[0] = 0
         physics.data.ctrl[:] = 0.0
 

@@ -162,7 +162,8 @@ def _identify(a) -> int:
     else:
         train, test = identify.split_holdout(ds)
     f = identify.fit(ds, terms, coulomb_deadband=a.deadband)
-    f.test_rmse = identify.evaluate(identify.fit(train, terms, coulomb_deadband=a.deadband), test)
+    fit_train = f if train is ds else identify.fit(train, terms, coulomb_deadband=a.deadband)
+    f.test_rmse = identify.evaluate(fit_train, test)
     result = f.to_dict()
     result["path"] = str(a.path)
     result["test"] = str(a.test) if a.test else "held-out: " + (

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hw5.atomic import atomic_path
+from hw5.atomic import atomic_path, json_default
 from hw5.errors import InputError
 
 SIGNALS = tuple(
@@ -111,7 +111,7 @@ def write_chunks(
     path = Path(path)
     ext = check_format(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    meta_json = json.dumps(meta, default=_json_default)
+    meta_json = json.dumps(meta, default=json_default)
     with atomic_path(path) as tmp:
         if ext == ".csv":
             _write_csv(tmp, n_total, chunks, meta_json)
@@ -186,14 +186,6 @@ def _write_csv(tmp: Path, n_total: int, chunks: Iterable[Dataset], meta_json: st
             i += len(ch)
     if i != n_total:
         raise ValueError(f"chunks hold {i} samples, expected {n_total}")
-
-
-def _json_default(obj):
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    raise TypeError(f"not JSON serializable: {type(obj).__name__}")
 
 
 # ---------------------------------------------------------------- reading

@@ -29,8 +29,7 @@ def throw_frames(task: ThrowTask, theta: np.ndarray, renderer, *, camera: str = 
     """Yield RGB frames of one throw: every ``stride``-th 100 Hz sample, then a still."""
     theta = np.asarray(theta, dtype=float).reshape(1, -1)
     r = task.rollout(theta)
-    q_des, qd_des = task.dmp.rollout(theta)
-    qpos = task.simulate(q_des, qd_des)["qpos"][0]
+    qpos = r["state_qpos"][0]
     m = task.model
     d = mujoco.MjData(m)
     rel = task.config.release_step

@@ -163,7 +163,8 @@ class ThrowTask:
 
         Returns time (B, steps), q, qd, u, q_des, qd_des (B, steps, 2), ball_pos, ball_vel
         (B, steps, 2) in the arm plane (x, z) relative to the shoulder [m, m/s], reward (B,),
-        distance (B,) to the target by the configured measure [m], unstable (B,) bool.
+        distance (B,) to the target by the configured measure [m], unstable (B,) bool, and
+        MuJoCo's full state_qpos (B, steps, nq) and state_qvel (B, steps, nv) per sample.
         """
         thetas = self._check(thetas)
         q_des, qd_des = self.dmp.rollout(thetas)
@@ -193,6 +194,7 @@ class ThrowTask:
             "q": q, "qd": qd, "u": u, "q_des": q_des, "qd_des": qd_des,
             "ball_pos": ball_pos, "ball_vel": ball_vel,
             "reward": reward, "distance": dist, "unstable": unstable,
+            "state_qpos": qpos, "state_qvel": qvel,
         }
 
     def rewards(self, thetas: np.ndarray) -> np.ndarray:
