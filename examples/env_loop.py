@@ -6,7 +6,7 @@
 
 import numpy as np
 
-from hw5 import suite
+from robolearn import suite
 
 
 def track(seed: int = 0) -> float:

@@ -1,8 +1,16 @@
-"""Gridworld planning (homework 5.2): finite-horizon, discounted and noisy MDPs on grid maps."""
+"""Gridworld planning (homework 5.2): finite-horizon, discounted and noisy MDPs on grid maps.
 
-from gridworld.maps import APARTMENT, load_map, parse_map
-from gridworld.mdp import ACTIONS, GridMDP, Noise, build
-from gridworld.solvers import finite_horizon, policy_iteration, q_learning, value_iteration
+Importing the package is cheap and has no side effects; names load on first use.
+"""
 
-__all__ = ["ACTIONS", "APARTMENT", "GridMDP", "Noise", "build", "finite_horizon", "load_map",
-           "parse_map", "policy_iteration", "q_learning", "value_iteration"]
+from robokit import __version__
+from robokit.lazy import attach
+
+__getattr__, __dir__, __all__ = attach(__name__, {
+    "APARTMENT": "gridworld.maps", "load_map": "gridworld.maps", "parse_map": "gridworld.maps",
+    "ACTIONS": "gridworld.mdp", "GridMDP": "gridworld.mdp", "Noise": "gridworld.mdp",
+    "build": "gridworld.mdp",
+    "finite_horizon": "gridworld.solvers", "policy_iteration": "gridworld.solvers",
+    "q_learning": "gridworld.solvers", "value_iteration": "gridworld.solvers",
+})
+__all__ = [*__all__, "__version__"]

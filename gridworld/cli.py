@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from hw5 import cli as hcli
-from hw5.atomic import to_jsonable, write_json
-from hw5.errors import InputError
+from robokit import cli as hcli
+from robokit.atomic import to_jsonable, write_json
+from robokit.errors import InputError
 
 PROG = "gridworld"
 ARROW_TEXT = {0: "v", 1: ">", 2: "^", 3: "<", 4: "o"}

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hw5.errors import InputError
+from robokit.errors import InputError
 
 SYMBOLS = {".": "empty", "O": "danger", "D": "dirt", "W": "water", "C": "cat", "T": "toy"}
 DEFAULT_REWARDS = {".": 0.0, "O": -1e5, "D": 35.0, "W": -100.0, "C": -3000.0, "T": 1000.0}

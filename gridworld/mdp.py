@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gridworld.maps import reward_grid
-from hw5.errors import InputError
+from robokit.errors import InputError
 
 ACTIONS = ("down", "right", "up", "left", "stay")
 ARROWS = {0: (1, 0), 1: (0, 1), 2: (-1, 0), 3: (0, -1), 4: (0, 0)}  # (d_row, d_col)

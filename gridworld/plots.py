@@ -8,7 +8,7 @@ import numpy as np
 from matplotlib.colors import ListedColormap, SymLogNorm
 
 from gridworld.mdp import ARROWS
-from hw5.plotting import plt, save
+from robokit.plotting import Figure, figure, save, subplots
 
 COLORS = {".": "#f4f4f4", "O": "#d62728", "D": "#8c564b", "W": "#1f77b4", "C": "#ff7f0e",
           "T": "#2ca02c"}
@@ -47,8 +47,8 @@ def draw_policy(ax, policy: np.ndarray, ties: np.ndarray | None = None) -> None:
         ax.plot(cc[t], rr[t], "s", mfc="none", mec="#9467bd", ms=14, mew=1.2)
 
 
-def policy_figure(grid, policy, values=None, ties=None, title="") -> plt.Figure:
-    fig, ax = plt.subplots(figsize=(0.7 * grid.shape[1] + 2, 0.7 * grid.shape[0] + 1))
+def policy_figure(grid, policy, values=None, ties=None, title="") -> Figure:
+    fig, ax = subplots(figsize=(0.7 * grid.shape[1] + 2, 0.7 * grid.shape[0] + 1))
     draw_map(ax, grid)
     draw_policy(ax, policy, ties)
     ax.set_title(title + ("  (square: tie between actions)" if ties is not None and
@@ -61,8 +61,8 @@ def _norm(values):
     return SymLogNorm(linthresh=10.0, vmin=-lim, vmax=lim)
 
 
-def value_heatmap(grid, values, title="") -> plt.Figure:
-    fig, ax = plt.subplots(figsize=(0.7 * grid.shape[1] + 3, 0.7 * grid.shape[0] + 1))
+def value_heatmap(grid, values, title="") -> Figure:
+    fig, ax = subplots(figsize=(0.7 * grid.shape[1] + 3, 0.7 * grid.shape[0] + 1))
     im = ax.imshow(values, cmap="RdYlGn", norm=_norm(values), interpolation="nearest")
     if values.size <= 400:
         for (r, c), v in np.ndenumerate(values):
@@ -74,9 +74,9 @@ def value_heatmap(grid, values, title="") -> plt.Figure:
     return fig
 
 
-def value_mesh(values, title="") -> plt.Figure:
+def value_mesh(values, title="") -> Figure:
     """The homework's mesh plot of the value function (symlog-scaled z)."""
-    fig = plt.figure(figsize=(7, 5))
+    fig = figure(figsize=(7, 5))
     ax = fig.add_subplot(projection="3d")
     rows, cols = values.shape
     cc, rr = np.meshgrid(np.arange(1, cols + 1), np.arange(1, rows + 1))
@@ -90,12 +90,12 @@ def value_mesh(values, title="") -> plt.Figure:
     return fig
 
 
-def horizon_panel(grid, result, steps: list[int], title="") -> plt.Figure:
+def horizon_panel(grid, result, steps: list[int], title="") -> Figure:
     """Policies at several numbers of steps left, one panel each."""
     n = len(steps)
     cols = min(n, 4)
     rows = int(np.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.8 * rows), squeeze=False)
+    fig, axes = subplots(rows, cols, figsize=(4.2 * cols, 3.8 * rows), squeeze=False)
     for ax, k in zip(axes.ravel(), steps, strict=False):
         draw_map(ax, grid, letters=False)
         draw_policy(ax, result.policy[k].reshape(grid.shape))
@@ -122,8 +122,8 @@ def write_all(out_dir: str | Path, grid, values, policy, ties=None, finite=None,
     return paths
 
 
-def draw_map_fig(grid) -> plt.Figure:
-    fig, ax = plt.subplots(figsize=(0.7 * grid.shape[1] + 2, 0.7 * grid.shape[0] + 1))
+def draw_map_fig(grid) -> Figure:
+    fig, ax = subplots(figsize=(0.7 * grid.shape[1] + 2, 0.7 * grid.shape[0] + 1))
     draw_map(ax, grid)
     ax.set_title("map: O danger, D dirt, W water, C cat, T toy", fontsize=9)
     return fig

@@ -22,7 +22,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from gridworld.mdp import GridMDP
-from hw5.errors import InputError
+from robokit.errors import InputError
 
 TIE_TOL = 1e-9
 TIE_ORDER = (4, 0, 1, 2, 3)  # preference among equally good actions

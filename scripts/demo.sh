@@ -5,14 +5,9 @@ PY=${1:-.venv/bin/python}
 OUT=results
 mkdir -p "$OUT"
 export MUJOCO_GL=${MUJOCO_GL:-egl}
-COURSE=../shared/data/spinbotdata.txt
 
 echo "== spinbot: identify the course's recorded dataset"
-if [ -f "$COURSE" ]; then
-  "$PY" -m spinbot identify "$COURSE" --model rigid --plot "$OUT/spinbot/course" | tee "$OUT/spinbot-course.txt"
-else
-  echo "(course dataset not found at $COURSE; skipped)"
-fi
+"$PY" -m spinbot identify --course --model rigid --plot "$OUT/spinbot/course" | tee "$OUT/spinbot-course.txt"
 
 echo "== spinbot: synthetic dataset with friction, damping and rotor inertia, then grey-box identification"
 "$PY" -m spinbot generate --out "$OUT/spinbot/synthetic.npz" --samples 5000 --trajectories 4 \

@@ -1,12 +1,19 @@
-"""Spinbot 2000: MJCF model, PD-controlled data generation and system identification (5.1)."""
+"""Spinbot 2000: MJCF model, PD-controlled data generation and system identification (5.1).
 
-from spinbot.dataset import Dataset, read, write
-from spinbot.dynamics import gravity_compensation, inverse_dynamics
-from spinbot.identify import Fit, fit
-from spinbot.model import SpinbotParams, build_model, read_params
-from spinbot.simulate import GenerateConfig, generate, generate_dataset
+Importing the package is cheap and has no side effects; names load on first use.
+"""
 
-__all__ = [
-    "Dataset", "Fit", "GenerateConfig", "SpinbotParams", "build_model", "fit", "generate",
-    "generate_dataset", "gravity_compensation", "inverse_dynamics", "read", "read_params", "write",
-]
+from robokit import __version__
+from robokit.lazy import attach
+
+__getattr__, __dir__, __all__ = attach(__name__, {
+    "Dataset": "spinbot.dataset", "read": "spinbot.dataset", "write": "spinbot.dataset",
+    "gravity_compensation": "spinbot.dynamics", "inverse_dynamics": "spinbot.dynamics",
+    "Fit": "spinbot.identify", "fit": "spinbot.identify",
+    "SpinbotParams": "spinbot.model", "build_model": "spinbot.model",
+    "read_params": "spinbot.model",
+    "GenerateConfig": "spinbot.simulate", "generate": "spinbot.simulate",
+    "generate_dataset": "spinbot.simulate",
+    "course_data_path": "spinbot.data", "load_course_data": "spinbot.data",
+})
+__all__ = [*__all__, "__version__"]

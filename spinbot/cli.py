@@ -11,8 +11,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from hw5 import cli as hcli
-from hw5.errors import InputError
+from robokit import cli as hcli
+from robokit.errors import InputError
 
 PROG = "spinbot"
 
@@ -92,7 +92,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     i = sub.add_parser("identify", help="least-squares / grey-box identification of a dataset",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    i.add_argument("path", type=Path, help="dataset (.txt homework layout, .npz or .csv)")
+    i.add_argument("path", type=Path, nargs="?", default=None,
+                   help="dataset (.txt homework layout, .npz or .csv)")
+    i.add_argument("--course", action="store_true",
+                   help="identify the course's recorded dataset, shipped with the package")
     i.add_argument("--model", default="rigid",
                    help="rigid | friction | full, or a comma list of viscous,coulomb,rotor,offset")
     i.add_argument("--test", type=Path, default=None,
@@ -107,6 +110,8 @@ def build_parser() -> argparse.ArgumentParser:
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     r.add_argument("--data", type=Path, default=None,
                    help="dataset to play back (default: generate one with the options below)")
+    r.add_argument("--course", action="store_true",
+                   help="play back the course's recorded dataset, shipped with the package")
     r.add_argument("--samples", type=int, default=2000, help="generated samples (500 Hz)")
     r.add_argument("--trajectory", default="sinusoids", help="generated: sinusoids | chirp | random")
     r.add_argument("--seed", type=int, default=0, help="generated: random seed")
@@ -152,9 +157,15 @@ def _generate(a) -> int:
 
 
 def _identify(a) -> int:
-    from hw5.atomic import write_json
+    from robokit.atomic import write_json
     from spinbot import dataset, identify
 
+    if a.course == (a.path is not None):
+        raise InputError("give a dataset path or --course (not both)")
+    if a.course:
+        from spinbot.data import course_data_path
+
+        a.path = course_data_path()
     ds = dataset.read(a.path)
     terms = identify.parse_terms(a.model)
     if a.test is not None:
@@ -179,7 +190,7 @@ def _identify(a) -> int:
         result["models"] = {n: fits[n].to_dict() for n in names}
         write_json(a.plot / "summary.json", result)
     if a.json:
-        from hw5.atomic import to_jsonable
+        from robokit.atomic import to_jsonable
 
         print(json.dumps(to_jsonable(result)))
     else:
@@ -208,7 +219,7 @@ def _print_fit(r: dict) -> None:
 
 
 def _render(a) -> int:
-    from hw5 import video
+    from robokit import video
     from spinbot import dataset
     from spinbot.model import build_model
     from spinbot.render import render_dataset
@@ -220,6 +231,12 @@ def _render(a) -> int:
     overrides = {"end_effector": a.end_effector} if a.end_effector else {}
     model = build_model(**overrides)
     video.check_size(a.width, a.height, model)
+    if a.course:
+        if a.data is not None:
+            raise InputError("give --data or --course (not both)")
+        from spinbot.data import course_data_path
+
+        a.data = course_data_path()
     if a.data is not None:
         ds = dataset.read(a.data)
     else:

@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hw5.atomic import atomic_path, json_default
-from hw5.errors import InputError
+from robokit.atomic import atomic_path, json_default
+from robokit.errors import InputError
 
 SIGNALS = tuple(
     f"{s}{j}" for s in ("q", "qd", "qdd", "u") for j in (1, 2, 3)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import mujoco
 
-from hw5.errors import InputError
-from hw5.paths import models_dir
+from robokit.errors import InputError
+from robokit.paths import models_dir
 
 PREFIX = "ee_"
 

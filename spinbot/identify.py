@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hw5.errors import InputError
+from robokit.errors import InputError
 from spinbot.dataset import Dataset
 
 TERMS = ("viscous", "coulomb", "rotor", "offset")

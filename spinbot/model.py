@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from hw5.errors import InputError
-from hw5.paths import model_path
+from robokit.errors import InputError
+from robokit.paths import model_path
 
 JOINTS = ("q1", "q2", "q3")
 ACTUATORS = ("u1", "u2", "u3")

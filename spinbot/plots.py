@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hw5.plotting import plt, save
+from robokit.plotting import save, subplots
 from spinbot.dataset import Dataset
 from spinbot.identify import Fit
 
@@ -25,7 +25,7 @@ def plot_joints(ds: Dataset, fits: dict[str, Fit], out_dir: str | Path, title: s
     preds = {name: f.predict(sel) for name, f in fits.items()}
     paths = []
     for j in range(3):
-        fig, (ax, axr) = plt.subplots(
+        fig, (ax, axr) = subplots(
             2, 1, figsize=(8, 5.5), sharex=True, gridspec_kw={"height_ratios": [2, 1]}
         )
         ax.plot(t, sel.u[:, j], color="k", lw=2.0, label="recorded")

@@ -7,7 +7,7 @@ import os
 import mujoco
 import numpy as np
 
-from hw5 import video
+from robokit import video
 from spinbot.dataset import Dataset
 
 
@@ -18,7 +18,7 @@ def render_dataset(path: str | os.PathLike, ds: Dataset, model: mujoco.MjModel, 
     traj = ds.trajectories()[0] if trajectory is None else trajectory
     sel = ds.select(ds.traj == traj)
     if len(sel) == 0:
-        from hw5.errors import InputError
+        from robokit.errors import InputError
 
         raise InputError(f"trajectory {traj} is not in the dataset")
     dt = float(np.median(np.diff(sel.t))) if len(sel) > 1 else 0.002

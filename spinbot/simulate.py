@@ -21,7 +21,7 @@ import numpy as np
 from mujoco import batch as mjbatch
 from scipy.signal import savgol_filter
 
-from hw5.errors import InputError
+from robokit.errors import InputError
 from spinbot.dataset import Dataset
 from spinbot.dynamics import gravity_compensation
 from spinbot.model import JOINTS, build_model, joint_ranges, read_params

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hw5.errors import InputError
+from robokit.errors import InputError
 
 FAMILIES = ("sinusoids", "chirp", "random")
 

@@ -5,10 +5,11 @@ from pathlib import Path
 
 import pytest
 
-import hw5  # noqa: F401  first: chooses the headless GL backend before anything imports mujoco
+from robokit import gl
+
+gl.setup()  # the tests are an entry point: headless GL before anything imports mujoco
 
 ROOT = Path(__file__).resolve().parents[1]
-COURSE_DATA = ROOT.parent / "shared" / "data" / "spinbotdata.txt"
 
 
 def run_cli(module: str, *args: str, cwd=None, check=False) -> subprocess.CompletedProcess:
@@ -25,5 +26,6 @@ def run_cli(module: str, *args: str, cwd=None, check=False) -> subprocess.Comple
 
 @pytest.fixture
 def course_data() -> Path:
-    assert COURSE_DATA.is_file(), f"course dataset missing at {COURSE_DATA}"
-    return COURSE_DATA
+    from spinbot.data import course_data_path
+
+    return course_data_path()

@@ -2,7 +2,7 @@
 
 import pytest
 
-from hw5.errors import InputError
+from robokit.errors import InputError
 from spinbot import identify
 from spinbot.effectors import available
 from spinbot.model import build_model, read_params

@@ -5,7 +5,7 @@ import unittest
 import numpy as np
 from dm_env import test_utils
 
-from hw5 import suite
+from robolearn import suite
 
 
 class SpinbotTrackingTest(test_utils.EnvironmentTestMixin, unittest.TestCase):
@@ -92,7 +92,7 @@ def test_physics_render_headless():
 def test_unknown_names():
     import pytest
 
-    from hw5.errors import InputError
+    from robokit.errors import InputError
 
     with pytest.raises(InputError, match="choose one of"):
         suite.load("cartpole", "swingup")

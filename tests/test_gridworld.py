@@ -6,7 +6,7 @@ import pytest
 
 from gridworld import answers, maps, solvers
 from gridworld import mdp as M
-from hw5.errors import InputError
+from robokit.errors import InputError
 from tests.conftest import run_cli
 
 TINY = ". D\nO T\n"

@@ -4,7 +4,7 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
-from hw5 import gl
+from robokit import gl
 from tests.conftest import run_cli
 from thrower import ThrowTask
 from thrower.render import render_throws, target_pixel

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from hw5.errors import InputError
+from robokit.errors import InputError
 from spinbot import dataset
 from spinbot.simulate import GenerateConfig, generate, generate_dataset
 

@@ -3,7 +3,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from hw5.errors import InputError
+from robokit.errors import InputError
 from spinbot.dynamics import inverse_dynamics
 from spinbot.model import build_model, joint_ranges, read_params
 from spinbot.simulate import GenerateConfig, generate, generate_dataset

@@ -4,7 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from hw5.errors import InputError
+from robokit.errors import InputError
 from tests.conftest import run_cli
 from thrower import DMP, ThrowTask, desired_trajectory
 from thrower.search import SearchConfig, grad_log_normal, log_normal, pg_gradient, run_many

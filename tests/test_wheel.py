@@ -37,7 +37,7 @@ def test_wheel_finds_models_outside_repo(wheel_env):
     py, tmp = wheel_env
     work = tmp / "elsewhere"
     work.mkdir()
-    code = ("import hw5, spinbot, hw5.paths as p; print(hw5.__file__); print(p.models_dir())")
+    code = ("import robokit, spinbot, robokit.paths as p; print(robokit.__file__); print(p.models_dir())")
     out = subprocess.run([str(py), "-c", code], cwd=work, capture_output=True, text=True,
                          check=True).stdout.split()
     assert str(ROOT) not in out[0] and "site-packages" in out[0]
@@ -49,7 +49,7 @@ def test_wheel_finds_models_outside_repo(wheel_env):
     for robot_dir in (ROOT / "models").iterdir():
         if robot_dir.is_dir():
             for xml in robot_dir.glob("*.xml"):
-                code = ("import mujoco, hw5.paths as p; "
+                code = ("import mujoco, robokit.paths as p; "
                         f"mujoco.MjModel.from_xml_path(str(p.model_path('{robot_dir.name}', "
                         f"'{xml.name}')))")
                 r = subprocess.run([str(py), "-c", code], cwd=work, capture_output=True,

@@ -1,6 +1,15 @@
-"""Ball throwing on MuJoCo (homework 5.3): DMPs, batched rollouts, episodic policy search."""
+"""Ball throwing on MuJoCo (homework 5.3): DMPs, batched rollouts, episodic policy search.
 
-from thrower.dmp import DMP, desired_trajectory
-from thrower.task import ThrowConfig, ThrowTask
+Importing the package is cheap and has no side effects; names load on first use.
+"""
 
-__all__ = ["DMP", "ThrowConfig", "ThrowTask", "desired_trajectory"]
+from robokit import __version__
+from robokit.lazy import attach
+
+__getattr__, __dir__, __all__ = attach(__name__, {
+    "DMP": "thrower.dmp", "desired_trajectory": "thrower.dmp",
+    "ThrowConfig": "thrower.task", "ThrowTask": "thrower.task",
+    "SearchConfig": "thrower.search", "run_many": "thrower.search",
+    "homework": "thrower.experiments",
+})
+__all__ = [*__all__, "__version__"]

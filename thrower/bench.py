@@ -22,7 +22,7 @@ def _best(fn, repeats):
 
 def render_rate(task: ThrowTask, frames: int = 30, width: int = 640, height: int = 480) -> float:
     """Rendered frames/s of the side camera (no trail, no video encoding)."""
-    from hw5 import video
+    from robokit import video
 
     d = mujoco.MjData(task.model)
     mujoco.mj_resetDataKeyframe(task.model, d, 0)

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from hw5 import cli as hcli
-from hw5.atomic import to_jsonable, write_json
-from hw5.errors import InputError
+from robokit import cli as hcli
+from robokit.atomic import to_jsonable, write_json
+from robokit.errors import InputError
 
 PROG = "thrower"
 
@@ -242,7 +242,7 @@ def _cmd_render(a) -> int:
     task = _task(a)
     if a.stride < 1:
         raise InputError("--stride must be >= 1")
-    from hw5 import video
+    from robokit import video
 
     video.check_path(a.out)
     video.check_size(a.width, a.height, task.model)

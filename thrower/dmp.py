@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hw5.errors import InputError
+from robokit.errors import InputError
 
 
 @dataclass(frozen=True)

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from hw5.atomic import atomic_path, write_json
-from hw5.plotting import plt, save
+from robokit.atomic import atomic_path, write_json
+from robokit.plotting import save, subplots
 from thrower.search import SearchConfig, run_many
 from thrower.task import ThrowTask
 
@@ -77,7 +77,7 @@ def summarize(results: dict[str, dict]) -> dict:
 
 
 def plot_curves(results: dict[str, dict], keys: list[str], path: Path, title: str) -> str:
-    fig, axes = plt.subplots(1, 2, figsize=(13, 4.5))
+    fig, axes = subplots(1, 2, figsize=(13, 4.5))
     for ax, scale in zip(axes, ("linear", "symlog"), strict=True):
         for key in keys:
             r = results[key]

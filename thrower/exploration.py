@@ -75,12 +75,12 @@ def write(out, result: dict) -> list[str]:
     """Figure and summary of :func:`compare` into folder ``out``."""
     from pathlib import Path
 
-    from hw5.atomic import write_json
-    from hw5.plotting import plt, save
+    from robokit.atomic import write_json
+    from robokit.plotting import save, subplots
     from thrower.experiments import confidence_band
 
     out = Path(out)
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig, ax = subplots(figsize=(7, 4.5))
     summary = {k: v for k, v in result.items() if k != "curves"}
     for name, c in result["curves"].items():
         mean, lo, hi, _ = confidence_band(c)

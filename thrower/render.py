@@ -7,7 +7,7 @@ import os
 import mujoco
 import numpy as np
 
-from hw5 import video
+from robokit import video
 from thrower.task import ThrowTask
 
 TRAIL_HELD = (0.95, 0.75, 0.2, 0.9)

@@ -23,7 +23,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from hw5.errors import InputError
+from robokit.errors import InputError
 
 METHODS = ("pg", "natural", "reps", "cmaes")
 BASELINES = ("none", "mean", "optimal")

@@ -17,8 +17,8 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
-from hw5.errors import InputError
-from hw5.paths import model_path
+from robokit.errors import InputError
+from robokit.paths import model_path
 from thrower.dmp import COURSE, DMP
 
 TARGET_MEASURES = ("final", "closest", "height")

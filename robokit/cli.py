@@ -7,45 +7,43 @@ argparse already does that for malformed arguments.
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from hw5.errors import HW5Error
+from robokit.config import floats  # noqa: F401  (re-exported for the CLIs)
+from robokit.errors import RobokitError
+
+#: a number or a comma-separated list of numbers, possibly negative ("-1,0,2e3"): a value, not
+#: an option, so ``--theta -1,0,0`` works
+_NEGATIVE = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?(,\s*-?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?)*$")
 
 
 class Parser(argparse.ArgumentParser):
-    """ArgumentParser whose help shows defaults."""
+    """ArgumentParser for the project's commands: negative numbers and lists are values."""
 
     def __init__(self, *args, **kwargs):
-        kwargs.setdefault("formatter_class", argparse.ArgumentDefaultsHelpFormatter)
+        kwargs.setdefault("formatter_class", argparse.RawDescriptionHelpFormatter)
         super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE
+        self._has_negative_number_optionals = []
 
 
 def run(main: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None, prog: str) -> int:
-    """Run ``main`` and turn project errors into one line on stderr with exit status 2."""
+    """The entry point's wrapper: configure headless GL, then run ``main`` and turn project
+    errors into one line on stderr with exit status 2."""
+    from robokit import gl
+
+    gl.setup()
     try:
         return main(argv)
-    except HW5Error as exc:
+    except RobokitError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130
-
-
-def floats(text: str, n: int | None = None, name: str = "value") -> list[float]:
-    """Parse 'a,b,c' (or one value broadcast to n) into floats; argparse-friendly errors."""
-    try:
-        vals = [float(x) for x in text.split(",") if x.strip() != ""]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{name}: expected comma-separated numbers, got {text!r}") from None
-    if n is not None:
-        if len(vals) == 1:
-            vals = vals * n
-        if len(vals) != n:
-            raise argparse.ArgumentTypeError(f"{name}: expected 1 or {n} numbers, got {len(vals)}")
-    return vals
 
 
 def progress_enabled(flag: bool | None = None) -> bool:

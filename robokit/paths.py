@@ -1,6 +1,6 @@
 """Find the MJCF models, in the source tree or in an installed wheel.
 
-The wheel ships ``models/`` as ``hw5/models``; a source checkout (or editable install)
+The wheel ships ``models/`` as ``robokit/models``; a source checkout (or editable install)
 has it at the repository root. Nothing depends on the working directory.
 """
 
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hw5.errors import InputError
+from robokit.errors import InputError
 
 _HERE = Path(__file__).resolve().parent
 _CANDIDATES = (_HERE / "models", _HERE.parent / "models")

@@ -1,4 +1,5 @@
-"""The suite's tasks: Physics subclasses with named accessors, and base.Task subclasses."""
+"""The thrower's dm_env tasks (dm_control suite style): Physics with named accessors, Tasks,
+and the domain's task registry ``SUITE``. ``robolearn.suite`` collects the domains."""
 
 from __future__ import annotations
 
@@ -6,93 +7,12 @@ import numpy as np
 from dm_control import mujoco as dm_mujoco
 from dm_control.rl import control
 from dm_control.suite import base
+from dm_control.utils import containers
 from dm_env import specs
 
-from hw5.suite import _register, observation
+from robokit.env import observation
 
-# ------------------------------------------------------------------------------ spinbot
-
-
-class SpinbotPhysics(dm_mujoco.Physics):
-    """Spinbot physics with named accessors."""
-
-    def joint_positions(self) -> np.ndarray:
-        return self.named.data.qpos[["q1", "q2", "q3"]].copy()
-
-    def joint_velocities(self) -> np.ndarray:
-        return self.named.data.qvel[["q1", "q2", "q3"]].copy()
-
-    def effector_position(self) -> np.ndarray:
-        return self.named.data.site_xpos["E"].copy()
-
-
-#: actuator limits of the tracking task [N, N m, N]
-SPINBOT_FORCE_LIMITS = (100.0, 50.0, 200.0)
-
-
-def spinbot_physics() -> SpinbotPhysics:
-    from spinbot.model import ACTUATORS, apply_overrides, load_spec
-
-    spec = apply_overrides(load_spec(), kp=(0, 0, 0), kd=(0, 0, 0))  # plain force motors
-    for name, lim in zip(ACTUATORS, SPINBOT_FORCE_LIMITS, strict=True):
-        act = spec.actuator(name)
-        act.ctrllimited = 1
-        act.ctrlrange = [-lim, lim]
-    spec.compile()
-    return SpinbotPhysics.from_xml_string(spec.to_xml())
-
-
-class SpinbotTracking(base.Task):
-    """Track a smooth random reference (the 'random' excitation of ``spinbot generate``).
-
-    Observations: position, velocity [m, rad, m], reference and reference_velocity at the
-    current time. Reward in [0, 1]: exp(-sum_j ((q_j - r_j) / s_j)^2) with
-    s = (0.05 m, 0.1 rad, 0.05 m).
-    """
-
-    SCALE = np.array([0.05, 0.1, 0.05])
-
-    def __init__(self, random=None):
-        super().__init__(random=random)
-        self._exc = None
-
-    def initialize_episode(self, physics):
-        from spinbot.simulate import trajectory_limits
-        from spinbot.trajectories import make_excitation
-
-        rng = np.random.default_rng(self.random.randint(2**31))
-        lim = trajectory_limits(physics.model.ptr, 0.15)
-        self._exc = make_excitation("random", 1, 2.0, lim, rng, fmax=0.5)
-        q, qd = self._exc.evaluate(np.array([0.0]))
-        physics.named.data.qpos[["q1", "q2", "q3"]] = q[0, 0]
-        physics.named.data.qvel[["q1", "q2", "q3"]] = qd[0, 0]
-
-    def _reference(self, physics):
-        if self._exc is None:  # before the first episode (specs are read from an observation)
-            return physics.joint_positions(), np.zeros(3)
-        q, qd = self._exc.evaluate(np.array([physics.time()]))
-        return q[0, 0], qd[0, 0]
-
-    def get_observation(self, physics):
-        r, rd = self._reference(physics)
-        return observation(position=physics.joint_positions(), velocity=physics.joint_velocities(),
-                           reference=r, reference_velocity=rd)
-
-    def get_reward(self, physics):
-        r, _ = self._reference(physics)
-        err = (physics.joint_positions() - r) / self.SCALE
-        return float(np.exp(-np.sum(err**2)))
-
-
-@_register("spinbot", "tracking")
-def spinbot_tracking(random=None, time_limit: float = 2.0, environment_kwargs=None):
-    physics = spinbot_physics()
-    return control.Environment(physics, SpinbotTracking(random=random), time_limit=time_limit,
-                               control_timestep=0.002, **(environment_kwargs or {}))
-
-
-# ------------------------------------------------------------------------------ thrower
-
+SUITE = containers.TaggedTasks()
 
 class ThrowerPhysics(dm_mujoco.Physics):
     """Thrower physics with named accessors (arm-plane coordinates x, z from the shoulder)."""
@@ -123,7 +43,7 @@ THROWER_TORQUE_LIMIT = 500.0  # N m
 def thrower_physics(motors: bool = True) -> ThrowerPhysics:
     import mujoco
 
-    from hw5.paths import model_path
+    from robokit.paths import model_path
 
     spec = mujoco.MjSpec.from_file(str(model_path("thrower", "scene.xml")))
     if motors:
@@ -184,8 +104,8 @@ class ThrowerTorque(base.Task):
         return r
 
 
-@_register("thrower", "torque")
-def thrower_torque(random=None, environment_kwargs=None):
+@SUITE.add()
+def torque(random=None, environment_kwargs=None):
     physics = thrower_physics(motors=True)
     return control.Environment(physics, ThrowerTorque(random=random),
                                time_limit=ThrowerTorque.DURATION, control_timestep=0.01,
@@ -238,8 +158,8 @@ class ThrowerEpisodic(base.Task):
         return self._reward
 
 
-@_register("thrower", "episodic")
-def thrower_episodic(random=None, environment_kwargs=None):
+@SUITE.add()
+def episodic(random=None, environment_kwargs=None):
     physics = thrower_physics(motors=False)
     dt = physics.model.opt.timestep
     return control.Environment(physics, ThrowerEpisodic(random=random), time_limit=dt,

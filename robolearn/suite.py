@@ -1,5 +1,9 @@
 """dm_env environments in the style of the dm_control suite: ``load(domain, task)``.
 
+The suite sits on top of the domains: each domain module (``spinbot.env``, ``thrower.env``)
+owns its Physics, Tasks and a ``SUITE`` registry (``dm_control.utils.containers.TaggedTasks``),
+and this module collects the domains that have one.
+
 Domains and tasks:
 
 * ``spinbot`` / ``tracking`` — joint forces at 500 Hz track a smooth random reference.
@@ -10,43 +14,31 @@ Domains and tasks:
 
 from __future__ import annotations
 
-import collections
-
-import numpy as np
 from dm_control.rl import control
 
-from hw5.errors import InputError
+from robokit.errors import InputError
+from spinbot import env as spinbot_env
+from thrower import env as thrower_env
 
-_DOMAINS = {}
+_DOMAINS = {"spinbot": spinbot_env, "thrower": thrower_env}
 
-
-def _register(domain: str, task: str):
-    def deco(fn):
-        _DOMAINS.setdefault(domain, {})[task] = fn
-        return fn
-    return deco
+#: every (domain, task) pair, sorted
+ALL_TASKS: tuple[tuple[str, str], ...] = tuple(
+    (d, t) for d in sorted(_DOMAINS) for t in sorted(_DOMAINS[d].SUITE))
 
 
 def load(domain: str, task: str, task_kwargs: dict | None = None,
          environment_kwargs: dict | None = None) -> control.Environment:
     """An environment by domain and task name; ``task_kwargs={'random': seed}`` seeds it."""
-    import hw5.envs  # noqa: F401  (registers the tasks)
-
     if domain not in _DOMAINS:
         raise InputError(f"unknown domain {domain!r}; choose one of {', '.join(sorted(_DOMAINS))}")
-    if task not in _DOMAINS[domain]:
+    tasks = _DOMAINS[domain].SUITE
+    if task not in tasks:
         raise InputError(f"unknown task {task!r} for {domain}; choose one of "
-                         f"{', '.join(sorted(_DOMAINS[domain]))}")
-    return _DOMAINS[domain][task](**(task_kwargs or {}),
-                                  environment_kwargs=environment_kwargs or {})
+                         f"{', '.join(sorted(tasks))}")
+    return tasks[task](**(task_kwargs or {}), environment_kwargs=environment_kwargs or {})
 
 
 def all_tasks() -> list[tuple[str, str]]:
-    import hw5.envs  # noqa: F401
-
-    return [(d, t) for d in sorted(_DOMAINS) for t in sorted(_DOMAINS[d])]
-
-
-def observation(**items) -> collections.OrderedDict:
-    return collections.OrderedDict((k, np.asarray(v, dtype=np.float64).copy())
-                                   for k, v in items.items())
+    """Every (domain, task) pair (the same as ``ALL_TASKS``)."""
+    return list(ALL_TASKS)

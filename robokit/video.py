@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from hw5.atomic import atomic_path
-from hw5.errors import InputError
-from hw5.gl import HINT
+from robokit.atomic import atomic_path
+from robokit.errors import InputError
+from robokit.gl import HINT
 
 FORMATS = (".mp4", ".gif")
 

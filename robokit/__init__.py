@@ -1,0 +1,15 @@
+"""robokit: the foundation the three tools share.
+
+Model files, the project's errors, atomic output, command lines generated from config
+dataclasses, headless GL selection, video writing and figure saving. It imports no domain
+package (``spinbot``, ``gridworld``, ``thrower``), and importing it changes nothing: no
+environment variable, no matplotlib backend, no output. Entry points configure (see
+:func:`robokit.cli.run` and :func:`robokit.gl.setup`).
+"""
+
+from robokit.errors import InputError, RobokitError
+from robokit.paths import model_path
+
+__version__ = "0.2.0"
+
+__all__ = ["InputError", "RobokitError", "__version__", "model_path"]

@@ -1,0 +1,183 @@
+"""Options that live once: help, units and choices on config dataclass fields.
+
+A config is a frozen dataclass whose fields are declared with :func:`option`; validation lives
+in its ``__post_init__``. :func:`add_options` builds the argparse options of a command from
+one or more configs and :func:`from_args` builds the configs back from the parsed arguments,
+so a command line is: parse -> configs -> library call -> run folder.
+
+    @dataclass(frozen=True)
+    class TrainConfig:
+        alpha: float = option(0.1, help="learning rate", unit="1")
+        method: str = option("pg", help="optimizer", choices=("pg", "reps"))
+
+    add_options(parser, TrainConfig)           # --alpha ALPHA, --method {pg,reps}
+    cfg = from_args(TrainConfig, parser.parse_args())
+
+Field metadata understood here:
+
+* ``help`` (required for a command-line option) and ``unit`` (shown as "[unit]").
+* ``choices``: the valid values (argparse refuses others in one line).
+* ``n``: a comma-separated list of floats of this length (one value is broadcast).
+* ``parse``: a function str -> value for anything else; ``metavar``: the help's placeholder.
+* ``flag``: the option's name if not ``--field-name``; ``cli=False``: not an option.
+* ``default_text``: what the help says for a ``None`` default (e.g. "the model's value").
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import types
+import typing
+from collections.abc import Callable, Iterable
+from typing import Any
+
+_MISSING = dataclasses.MISSING
+
+
+def option(default: Any = _MISSING, *, factory: Callable[[], Any] | None = None, help: str,
+           unit: str | None = None, choices: Iterable | None = None, n: int | None = None,
+           parse: Callable[[str], Any] | None = None, metavar: str | None = None,
+           flag: str | None = None, cli: bool = True, default_text: str | None = None) -> Any:
+    """A dataclass field carrying its command-line description (see the module docstring)."""
+    meta = {"help": help, "unit": unit, "choices": tuple(choices) if choices is not None else None,
+            "n": n, "parse": parse, "metavar": metavar, "flag": flag, "cli": cli,
+            "default_text": default_text}
+    if factory is not None:
+        return dataclasses.field(default_factory=factory, metadata=meta)
+    return dataclasses.field(default=default, metadata=meta)
+
+
+def floats(text: str, n: int | None = None, name: str = "value") -> list[float]:
+    """Parse 'a,b,c' (or one value broadcast to n) into floats."""
+    try:
+        vals = [float(x) for x in text.split(",") if x.strip() != ""]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{name}: expected comma-separated numbers, got {text!r}") from None
+    if n is not None:
+        if len(vals) == 1:
+            vals = vals * n
+        if len(vals) != n:
+            raise argparse.ArgumentTypeError(f"{name}: expected 1 or {n} numbers, got {len(vals)}")
+    return vals
+
+
+def _strip_optional(tp: Any) -> Any:
+    if isinstance(tp, types.UnionType) or typing.get_origin(tp) is typing.Union:
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        if len(args) == 1:
+            return args[0]
+    return tp
+
+
+def _parser_for(name: str, tp: Any, meta: dict) -> Callable[[str], Any] | None:
+    if meta["parse"] is not None:
+        return meta["parse"]
+    if meta["n"] is not None:
+        n = meta["n"]
+        return lambda s: tuple(floats(s, n, name))
+    base = _strip_optional(tp)
+    if base in (int, float, str):
+        if base is int:
+            return _int(name)
+        if base is float:
+            return _float(name)
+        return str
+    origin = typing.get_origin(base)
+    if origin is tuple:
+        args = typing.get_args(base)
+        if args and all(a is float for a in args if a is not Ellipsis):
+            k = None if Ellipsis in args else len(args)
+            return lambda s: tuple(floats(s, k, name))
+    return None
+
+
+def _int(name: str) -> Callable[[str], int]:
+    def parse(s: str) -> int:
+        try:
+            return int(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name}: expected an integer, got {s!r}") from None
+    return parse
+
+
+def _float(name: str) -> Callable[[str], float]:
+    def parse(s: str) -> float:
+        try:
+            return float(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name}: expected a number, got {s!r}") from None
+    return parse
+
+
+def cli_fields(cls: type) -> list[dataclasses.Field]:
+    """The fields of ``cls`` that are command-line options."""
+    return [f for f in dataclasses.fields(cls) if f.metadata.get("cli", False)]
+
+
+def add_options(parser: argparse.ArgumentParser | argparse._ArgumentGroup, cls: type, *,
+                exclude: Iterable[str] = (), only: Iterable[str] | None = None,
+                defaults: dict[str, Any] | None = None) -> list[str]:
+    """Add one option per command-line field of config class ``cls``; returns their names.
+
+    ``defaults`` overrides field defaults for this command (e.g. fewer iterations)."""
+    hints = typing.get_type_hints(cls)
+    exclude, only = set(exclude), (set(only) if only is not None else None)
+    defaults = defaults or {}
+    added = []
+    for f in cli_fields(cls):
+        if f.name in exclude or (only is not None and f.name not in only):
+            continue
+        meta = f.metadata
+        flag = meta["flag"] or "--" + f.name.replace("_", "-")
+        if f.name in defaults:
+            default = defaults[f.name]
+        elif f.default is not _MISSING:
+            default = f.default
+        elif f.default_factory is not _MISSING:
+            default = f.default_factory()
+        else:
+            raise TypeError(f"{cls.__name__}.{f.name}: a command-line field needs a default")
+        text = meta["help"]
+        if meta["unit"]:
+            text += f" [{meta['unit']}]"
+        if default is None:
+            text += f" (default: {meta['default_text'] or 'none'})"
+        else:
+            shown = ",".join(f"{v:g}" for v in default) if isinstance(default, tuple) else default
+            text += f" (default: {shown})"
+        base = _strip_optional(hints[f.name])
+        kwargs: dict[str, Any] = {"dest": f.name, "default": default,
+                                  "help": text.replace("%", "%%")}
+        if base is bool and meta["parse"] is None:
+            kwargs["action"] = argparse.BooleanOptionalAction
+        else:
+            conv = _parser_for(f.name, hints[f.name], meta)
+            if conv is None:
+                raise TypeError(f"{cls.__name__}.{f.name}: give metadata 'parse' for its type")
+            kwargs["type"] = conv
+            if meta["choices"] is not None:
+                kwargs["choices"] = meta["choices"]
+            if meta["metavar"]:
+                kwargs["metavar"] = meta["metavar"]
+            elif meta["n"]:
+                kwargs["metavar"] = ",".join(f"{f.name.upper()}{i + 1}" for i in range(meta["n"]))
+        parser.add_argument(flag, **kwargs)
+        added.append(f.name)
+    return added
+
+
+def from_args(cls: type, ns: argparse.Namespace, **extra: Any):
+    """Build config ``cls`` from parsed arguments: every command-line field present in ``ns``,
+    plus ``extra`` (fields that are not options, or values computed by the command)."""
+    kwargs = {f.name: getattr(ns, f.name) for f in cli_fields(cls) if hasattr(ns, f.name)}
+    kwargs.update(extra)
+    return cls(**kwargs)
+
+
+def to_dict(cfg: Any) -> dict:
+    """Every field of a config (nested configs included), JSON-ready."""
+    from robokit.atomic import to_jsonable
+
+    return to_jsonable(dataclasses.asdict(cfg))

@@ -1,0 +1,93 @@
+"""The Spinbot's dm_env tasks (dm_control suite style): Physics with named accessors, Tasks,
+and the domain's task registry ``SUITE``. ``robolearn.suite`` collects the domains."""
+
+from __future__ import annotations
+
+import numpy as np
+from dm_control import mujoco as dm_mujoco
+from dm_control.rl import control
+from dm_control.suite import base
+from dm_control.utils import containers
+
+from robokit.env import observation
+
+SUITE = containers.TaggedTasks()
+
+class SpinbotPhysics(dm_mujoco.Physics):
+    """Spinbot physics with named accessors."""
+
+    def joint_positions(self) -> np.ndarray:
+        return self.named.data.qpos[["q1", "q2", "q3"]].copy()
+
+    def joint_velocities(self) -> np.ndarray:
+        return self.named.data.qvel[["q1", "q2", "q3"]].copy()
+
+    def effector_position(self) -> np.ndarray:
+        return self.named.data.site_xpos["E"].copy()
+
+
+#: actuator limits of the tracking task [N, N m, N]
+SPINBOT_FORCE_LIMITS = (100.0, 50.0, 200.0)
+
+
+def spinbot_physics() -> SpinbotPhysics:
+    from spinbot.model import ACTUATORS, apply_overrides, load_spec
+
+    spec = apply_overrides(load_spec(), kp=(0, 0, 0), kd=(0, 0, 0))  # plain force motors
+    for name, lim in zip(ACTUATORS, SPINBOT_FORCE_LIMITS, strict=True):
+        act = spec.actuator(name)
+        act.ctrllimited = 1
+        act.ctrlrange = [-lim, lim]
+    spec.compile()
+    return SpinbotPhysics.from_xml_string(spec.to_xml())
+
+
+class SpinbotTracking(base.Task):
+    """Track a smooth random reference (the 'random' excitation of ``spinbot generate``).
+
+    Observations: position, velocity [m, rad, m], reference and reference_velocity at the
+    current time. Reward in [0, 1]: exp(-sum_j ((q_j - r_j) / s_j)^2) with
+    s = (0.05 m, 0.1 rad, 0.05 m).
+    """
+
+    SCALE = np.array([0.05, 0.1, 0.05])
+
+    def __init__(self, random=None):
+        super().__init__(random=random)
+        self._exc = None
+
+    def initialize_episode(self, physics):
+        from spinbot.simulate import trajectory_limits
+        from spinbot.trajectories import make_excitation
+
+        rng = np.random.default_rng(self.random.randint(2**31))
+        lim = trajectory_limits(physics.model.ptr, 0.15)
+        self._exc = make_excitation("random", 1, 2.0, lim, rng, fmax=0.5)
+        q, qd = self._exc.evaluate(np.array([0.0]))
+        physics.named.data.qpos[["q1", "q2", "q3"]] = q[0, 0]
+        physics.named.data.qvel[["q1", "q2", "q3"]] = qd[0, 0]
+
+    def _reference(self, physics):
+        if self._exc is None:  # before the first episode (specs are read from an observation)
+            return physics.joint_positions(), np.zeros(3)
+        q, qd = self._exc.evaluate(np.array([physics.time()]))
+        return q[0, 0], qd[0, 0]
+
+    def get_observation(self, physics):
+        r, rd = self._reference(physics)
+        return observation(position=physics.joint_positions(), velocity=physics.joint_velocities(),
+                           reference=r, reference_velocity=rd)
+
+    def get_reward(self, physics):
+        r, _ = self._reference(physics)
+        err = (physics.joint_positions() - r) / self.SCALE
+        return float(np.exp(-np.sum(err**2)))
+
+
+@SUITE.add()
+def tracking(random=None, time_limit: float = 2.0, environment_kwargs=None):
+    physics = spinbot_physics()
+    return control.Environment(physics, SpinbotTracking(random=random), time_limit=time_limit,
+                               control_timestep=0.002, **(environment_kwargs or {}))
+
+
