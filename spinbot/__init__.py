@@ -11,9 +11,10 @@ __getattr__, __dir__, __all__ = attach(__name__, {
     "gravity_compensation": "spinbot.dynamics", "inverse_dynamics": "spinbot.dynamics",
     "Fit": "spinbot.identify", "fit": "spinbot.identify",
     "SpinbotParams": "spinbot.model", "build_model": "spinbot.model",
-    "read_params": "spinbot.model",
-    "GenerateConfig": "spinbot.simulate", "generate": "spinbot.simulate",
-    "generate_dataset": "spinbot.simulate",
+    "read_params": "spinbot.model", "ModelOverrides": "spinbot.model",
+    "GenerateConfig": "spinbot.generation", "generate": "spinbot.generation",
+    "generate_dataset": "spinbot.generation",
+    "PDController": "spinbot.controller", "Simulator": "spinbot.simulator",
     "course_data_path": "spinbot.data", "load_course_data": "spinbot.data",
 })
 __all__ = [*__all__, "__version__"]

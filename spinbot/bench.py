@@ -8,8 +8,8 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
+from spinbot.generation import GenerateConfig, generate
 from spinbot.model import build_model
-from spinbot.simulate import GenerateConfig, generate
 
 
 def _best(fn, repeats: int) -> float:

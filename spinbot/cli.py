@@ -19,7 +19,7 @@ PROG = "spinbot"
 
 def _noise(text: str) -> dict:
     """'0.01' -> the same std on every signal; 'q=1e-4,u=0.1' -> per signal group."""
-    from spinbot.simulate import NOISE_KEYS
+    from spinbot.sensors import NOISE_KEYS
 
     text = text.strip()
     if "=" not in text:
@@ -131,8 +131,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _generate(a) -> int:
     from spinbot.dataset import write_chunks
+    from spinbot.generation import GenerateConfig, generate, metadata
     from spinbot.model import build_model, read_params
-    from spinbot.simulate import GenerateConfig, generate, metadata
 
     if a.samples < 1 or a.trajectories < 1:
         raise InputError("--samples and --trajectories must be >= 1")
@@ -221,9 +221,9 @@ def _print_fit(r: dict) -> None:
 def _render(a) -> int:
     from robokit import video
     from spinbot import dataset
+    from spinbot.generation import GenerateConfig, generate_dataset
     from spinbot.model import build_model
     from spinbot.render import render_dataset
-    from spinbot.simulate import GenerateConfig, generate_dataset
 
     video.check_path(a.out)
     if a.stride < 1:

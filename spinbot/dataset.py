@@ -4,9 +4,14 @@ In memory a :class:`Dataset` holds one row per sample: time, trajectory index an
 12 signals q1..q3, qd1..qd3, qdd1..qdd3, u1..u3. On disk:
 
 * ``.txt``: the homework's layout exactly, 12 rows x N columns, whitespace separated
-  (``np.loadtxt`` reads it). Time, trajectory index and metadata are not stored.
+  (``np.loadtxt`` reads it). Time, trajectory index and metadata are not stored; the desired
+  trajectory, when the dataset has one, follows as six comment rows ``# q_des1 v v ...``
+  (``np.loadtxt`` skips them, so the homework layout stays exact).
 * ``.npz``: one named array per column plus ``meta`` (a JSON string).
 * ``.csv``: ``# meta: {json}`` comment line, a header row, one row per sample.
+
+The desired trajectory (``q_des``, ``qd_des``: the controller's reference, recorded by
+``spinbot generate``) is optional in every format: columns ``q_des1..3, qd_des1..3``.
 
 Every write is atomic: the file appears complete or not at all. Large datasets are written
 from chunks without holding all samples in memory (see :func:`write_chunks`).
@@ -14,11 +19,12 @@ from chunks without holding all samples in memory (see :func:`write_chunks`).
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import tempfile
 import zipfile
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,13 +37,19 @@ SIGNALS = tuple(
     f"{s}{j}" for s in ("q", "qd", "qdd", "u") for j in (1, 2, 3)
 )  # q1 q2 q3 qd1 ... u3
 COLUMNS = ("t", "traj", *SIGNALS)
+#: the optional desired-trajectory columns
+DESIRED = tuple(f"{s}{j}" for s in ("q_des", "qd_des") for j in (1, 2, 3))
 FORMATS = (".txt", ".npz", ".csv")
 MIN_SAMPLES = 3
 
 
 @dataclass
 class Dataset:
-    """Samples as arrays. ``q, qd, qdd, u`` are (N, 3); ``t`` (N,) [s]; ``traj`` (N,) int."""
+    """Samples as arrays. ``q, qd, qdd, u`` are (N, 3); ``t`` (N,) [s]; ``traj`` (N,) int.
+
+    ``q_des``, ``qd_des`` (N, 3) or None: the desired trajectory the controller tracked
+    (synthetic data records it; a real log may not have it).
+    """
 
     t: np.ndarray
     traj: np.ndarray
@@ -46,6 +58,12 @@ class Dataset:
     qdd: np.ndarray
     u: np.ndarray
     meta: dict = field(default_factory=dict)
+    q_des: np.ndarray | None = None
+    qd_des: np.ndarray | None = None
+
+    def __post_init__(self):
+        if (self.q_des is None) != (self.qd_des is None):
+            raise InputError("a dataset has both q_des and qd_des or neither")
 
     def __len__(self) -> int:
         return int(self.q.shape[0])
@@ -55,8 +73,30 @@ class Dataset:
         """(N, 12) array in the order of SIGNALS."""
         return np.concatenate([self.q, self.qd, self.qdd, self.u], axis=1)
 
+    @property
+    def has_desired(self) -> bool:
+        return self.q_des is not None
+
+    @property
+    def desired(self) -> np.ndarray | None:
+        """(N, 6) array [q_des, qd_des] in the order of DESIRED, or None."""
+        if self.q_des is None:
+            return None
+        return np.concatenate([self.q_des, self.qd_des], axis=1)
+
     @classmethod
-    def from_signals(cls, sig: np.ndarray, t=None, traj=None, meta=None) -> Dataset:
+    def concatenate(cls, parts: list[Dataset]) -> Dataset:
+        """Samples of several datasets one after the other (the first one's metadata)."""
+        cat = {k: np.concatenate([getattr(c, k) for c in parts]) for k in
+               ("t", "traj", "q", "qd", "qdd", "u")}
+        if all(c.has_desired for c in parts):
+            cat["q_des"] = np.concatenate([c.q_des for c in parts])
+            cat["qd_des"] = np.concatenate([c.qd_des for c in parts])
+        return cls(**cat, meta=dict(parts[0].meta))
+
+    @classmethod
+    def from_signals(cls, sig: np.ndarray, t=None, traj=None, meta=None,
+                     desired: np.ndarray | None = None) -> Dataset:
         sig = np.asarray(sig, dtype=float)
         n = sig.shape[0]
         if t is None:
@@ -72,12 +112,16 @@ class Dataset:
             qdd=sig[:, 6:9],
             u=sig[:, 9:12],
             meta=dict(meta or {}),
+            q_des=None if desired is None else np.asarray(desired[:, 0:3], dtype=float),
+            qd_des=None if desired is None else np.asarray(desired[:, 3:6], dtype=float),
         )
 
     def select(self, mask: np.ndarray) -> Dataset:
         return Dataset(
             self.t[mask], self.traj[mask], self.q[mask], self.qd[mask], self.qdd[mask],
             self.u[mask], dict(self.meta),
+            None if self.q_des is None else self.q_des[mask],
+            None if self.qd_des is None else self.qd_des[mask],
         )
 
     def trajectories(self) -> np.ndarray:
@@ -126,10 +170,19 @@ def write_chunks(
     return path
 
 
+def _peek(chunks: Iterable[Dataset]) -> tuple[Dataset | None, Iterator[Dataset]]:
+    """The first chunk (None if there is none) and an iterator over all of them."""
+    it = iter(chunks)
+    first = next(it, None)
+    return first, (it if first is None else itertools.chain([first], it))
+
+
 def _collect(work: Path, n_total: int, chunks: Iterable[Dataset]) -> dict[str, np.ndarray]:
-    big = n_total * len(COLUMNS) * 8 > 256 * 2**20
+    first, chunks = _peek(chunks)
+    names = COLUMNS + (DESIRED if first is not None and first.has_desired else ())
+    big = n_total * len(names) * 8 > 256 * 2**20
     cols = {}
-    for name in COLUMNS:
+    for name in names:
         dtype = np.int64 if name == "traj" else np.float64
         if big:
             cols[name] = np.lib.format.open_memmap(
@@ -142,11 +195,17 @@ def _collect(work: Path, n_total: int, chunks: Iterable[Dataset]) -> dict[str, n
         n = len(ch)
         if i + n > n_total:
             raise ValueError("chunks hold more samples than announced")
+        if ch.has_desired != (DESIRED[0] in cols):
+            raise ValueError("some chunks have a desired trajectory and some do not")
         cols["t"][i : i + n] = ch.t
         cols["traj"][i : i + n] = ch.traj
         sig = ch.signals
         for k, name in enumerate(SIGNALS):
             cols[name][i : i + n] = sig[:, k]
+        if ch.has_desired:
+            des = ch.desired
+            for k, name in enumerate(DESIRED):
+                cols[name][i : i + n] = des[:, k]
         i += n
     if i != n_total:
         raise ValueError(f"chunks hold {i} samples, expected {n_total}")
@@ -163,9 +222,12 @@ def _write_npz(tmp: Path, cols: dict[str, np.ndarray], meta_json: str) -> None:
 
 
 def _write_txt(tmp: Path, cols: dict[str, np.ndarray], block: int = 1 << 16) -> None:
+    rows = [(name, "") for name in SIGNALS]  # homework layout: one signal per row
+    rows += [(name, f"# {name} ") for name in DESIRED if name in cols]  # extras as comments
     with open(tmp, "w", encoding="ascii") as fh:
-        for name in SIGNALS:  # homework layout: one signal per row
+        for name, prefix in rows:
             col = cols[name]
+            fh.write(prefix)
             for s in range(0, len(col), block):
                 part = np.asarray(col[s : s + block])
                 fh.write(" ".join(f"{v:.10e}" for v in part))
@@ -175,14 +237,19 @@ def _write_txt(tmp: Path, cols: dict[str, np.ndarray], block: int = 1 << 16) -> 
 
 
 def _write_csv(tmp: Path, n_total: int, chunks: Iterable[Dataset], meta_json: str) -> None:
+    first, chunks = _peek(chunks)
+    desired = first is not None and first.has_desired
+    names = COLUMNS + (DESIRED if desired else ())
+    fmt = ["%.9f", "%d"] + ["%.10e"] * (len(names) - 2)
     i = 0
     with open(tmp, "w", encoding="ascii", newline="") as fh:
         fh.write(f"# meta: {meta_json}\n")
-        fh.write(",".join(COLUMNS) + "\n")
+        fh.write(",".join(names) + "\n")
         for ch in chunks:
-            block = np.column_stack([ch.t, ch.traj, ch.signals])
-            fmt = ["%.9f", "%d"] + ["%.10e"] * len(SIGNALS)
-            np.savetxt(fh, block, delimiter=",", fmt=fmt)
+            if ch.has_desired != desired:
+                raise ValueError("some chunks have a desired trajectory and some do not")
+            parts = [ch.t, ch.traj, ch.signals] + ([ch.desired] if desired else [])
+            np.savetxt(fh, np.column_stack(parts), delimiter=",", fmt=fmt)
             i += len(ch)
     if i != n_total:
         raise ValueError(f"chunks hold {i} samples, expected {n_total}")
@@ -239,16 +306,18 @@ def _first_line(exc: Exception) -> str:
 
 
 def _read_txt(path: Path) -> Dataset:
-    rows = []
+    rows, desired = [], {}
     with open(path, encoding="ascii", errors="replace") as fh:
         for lineno, line in enumerate(fh, 1):
-            if not line.strip() or line.lstrip().startswith("#"):
+            stripped = line.strip()
+            if stripped.startswith("#"):
+                parts = stripped[1:].split(None, 1)
+                if parts and parts[0] in DESIRED:  # the desired trajectory, as comment rows
+                    desired[parts[0]] = _txt_row(path, lineno, parts[1] if len(parts) > 1 else "")
                 continue
-            try:
-                rows.append(np.array(line.split(), dtype=float))
-            except ValueError:
-                tok = next(t for t in line.split() if not _is_float(t))
-                raise InputError(f"{path}: line {lineno}: non-numeric entry {tok[:20]!r}") from None
+            if not stripped:
+                continue
+            rows.append(_txt_row(path, lineno, line))
     if len(rows) != 12:
         raise InputError(
             f"{path}: {len(rows)} rows, expected 12 (q1..q3, qd1..qd3, qdd1..qdd3, u1..u3)"
@@ -256,7 +325,23 @@ def _read_txt(path: Path) -> Dataset:
     lengths = {len(r) for r in rows}
     if len(lengths) != 1:
         raise InputError(f"{path}: rows have different lengths {sorted(lengths)}")
-    return Dataset.from_signals(np.stack(rows, axis=1), meta={"source": str(path)})
+    des = None
+    if desired:
+        missing = [c for c in DESIRED if c not in desired]
+        if missing:
+            raise InputError(f"{path}: desired-trajectory rows lack {', '.join(missing)}")
+        if {len(r) for r in desired.values()} != lengths:
+            raise InputError(f"{path}: desired-trajectory rows are not {lengths.pop()} long")
+        des = np.stack([desired[c] for c in DESIRED], axis=1)
+    return Dataset.from_signals(np.stack(rows, axis=1), meta={"source": str(path)}, desired=des)
+
+
+def _txt_row(path: Path, lineno: int, text: str) -> np.ndarray:
+    try:
+        return np.array(text.split(), dtype=float)
+    except ValueError:
+        tok = next(t for t in text.split() if not _is_float(t))
+        raise InputError(f"{path}: line {lineno}: non-numeric entry {tok[:20]!r}") from None
 
 
 def _is_float(tok: str) -> bool:
@@ -267,14 +352,66 @@ def _is_float(tok: str) -> bool:
         return False
 
 
+def _meta(path: Path, text: str) -> dict:
+    try:
+        meta = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}: metadata is not valid JSON ({exc.msg})") from None
+    if not isinstance(meta, dict):
+        raise InputError(f"{path}: metadata must be a JSON object, got a {type(meta).__name__}")
+    return meta
+
+
+def _column(path: Path, name: str, arr: np.ndarray, n: int | None) -> np.ndarray:
+    """One column as a 1-D real float array of length n (InputError otherwise)."""
+    arr = np.asarray(arr)
+    if arr.ndim != 1:
+        raise InputError(f"{path}: column {name} has shape {arr.shape}, expected one value a row")
+    if np.iscomplexobj(arr):
+        raise InputError(f"{path}: column {name} holds complex numbers, expected real ones")
+    if arr.dtype.kind not in "biuf":
+        raise InputError(f"{path}: column {name} holds {arr.dtype} values, expected numbers")
+    if n is not None and len(arr) != n:
+        raise InputError(f"{path}: column {name} has {len(arr)} rows, the others {n}")
+    return arr.astype(float)
+
+
+def _trajectory_index(path: Path, traj: np.ndarray) -> np.ndarray:
+    if not np.all(np.isfinite(traj)) or np.any(traj != np.round(traj)) or np.any(traj < 0):
+        bad = traj[~(np.isfinite(traj) & (traj == np.round(traj)) & (traj >= 0))][0]
+        raise InputError(f"{path}: trajectory indices must be whole numbers >= 0, found {bad:g}")
+    return traj.astype(np.int64)
+
+
+def _assemble(path: Path, cols: dict[str, np.ndarray], meta: dict) -> Dataset:
+    n = len(cols["q1"])
+    arr = {c: _column(path, c, v, n) for c, v in cols.items()}
+    sig = np.column_stack([arr[c] for c in SIGNALS])
+    des = None
+    present = [c for c in DESIRED if c in arr]
+    if present:
+        if len(present) != len(DESIRED):
+            missing = [c for c in DESIRED if c not in arr]
+            raise InputError(f"{path}: desired-trajectory columns lack {', '.join(missing)}")
+        des = np.column_stack([arr[c] for c in DESIRED])
+    return Dataset.from_signals(sig, t=arr["t"], traj=_trajectory_index(path, arr["traj"]),
+                                meta=meta, desired=des)
+
+
 def _read_npz(path: Path) -> Dataset:
     with np.load(path, allow_pickle=False) as z:
         missing = [c for c in COLUMNS if c not in z.files]
         if missing:
             raise InputError(f"{path}: missing columns {', '.join(missing)}")
-        meta = json.loads(str(z["meta"])) if "meta" in z.files else {}
-        sig = np.column_stack([z[c] for c in SIGNALS]).astype(float)
-        return Dataset.from_signals(sig, t=z["t"], traj=z["traj"], meta=meta)
+        meta = {}
+        if "meta" in z.files:
+            m = z["meta"]
+            if m.shape != () or m.dtype.kind != "U":
+                raise InputError(f"{path}: meta must be one JSON string, got an array of "
+                                 f"shape {m.shape} ({m.dtype})")
+            meta = _meta(path, str(m))
+        cols = {c: z[c] for c in COLUMNS + DESIRED if c in z.files}
+    return _assemble(path, cols, meta)
 
 
 def _read_csv(path: Path) -> Dataset:
@@ -282,7 +419,7 @@ def _read_csv(path: Path) -> Dataset:
     with open(path, encoding="ascii", errors="replace") as fh:
         first = fh.readline()
         if first.startswith("# meta:"):
-            meta = json.loads(first[len("# meta:") :])
+            meta = _meta(path, first[len("# meta:") :])
             header = fh.readline()
         else:
             header = first
@@ -297,7 +434,4 @@ def _read_csv(path: Path) -> Dataset:
     if data.shape[1] != len(names):
         raise InputError(f"{path}: {data.shape[1]} columns per row, header has {len(names)}")
     idx = {n: i for i, n in enumerate(names)}
-    sig = data[:, [idx[c] for c in SIGNALS]]
-    return Dataset.from_signals(
-        sig, t=data[:, idx["t"]], traj=data[:, idx["traj"]].astype(np.int64), meta=meta
-    )
+    return _assemble(path, {c: data[:, idx[c]] for c in COLUMNS + DESIRED if c in idx}, meta)

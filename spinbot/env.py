@@ -57,7 +57,7 @@ class SpinbotTracking(base.Task):
         self._exc = None
 
     def initialize_episode(self, physics):
-        from spinbot.simulate import trajectory_limits
+        from spinbot.generation import trajectory_limits
         from spinbot.trajectories import make_excitation
 
         rng = np.random.default_rng(self.random.randint(2**31))

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from robokit.config import option
 from robokit.errors import InputError
 from robokit.paths import model_path
 
@@ -110,56 +111,145 @@ def read_params(model: mujoco.MjModel) -> SpinbotParams:
     )
 
 
-def apply_overrides(
-    spec: mujoco.MjSpec,
-    *,
-    m1: float | None = None,
-    m2: float | None = None,
-    g: float | None = None,
-    damping: Sequence[float] | None = None,
-    friction: Sequence[float] | None = None,
-    rotor_inertia: float | None = None,
-    kp: Sequence[float] | None = None,
-    kd: Sequence[float] | None = None,
-    rate: float | None = None,
-    q3_range: Sequence[float] | None = None,
-) -> mujoco.MjSpec:
-    """Edit ``spec`` in place (MjSpec API) and return it. ``None`` keeps the model's value.
+def _opt_vec(n: int, name: str):
+    """Normalize an optional n-vector field (one value broadcasts); None stays None."""
+    def conv(v):
+        if v is None:
+            return None
+        try:
+            arr = np.asarray(v, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise InputError(f"{name} needs 1 or {n} numbers, got {v!r}") from None
+        if arr.size == 1:
+            arr = np.repeat(arr, n)
+        if arr.size != n:
+            raise InputError(f"{name} needs 1 or {n} values, got {arr.size}")
+        return tuple(float(x) for x in arr)
+    return conv
 
-    ``rate`` is the logging rate [Hz]; the physics timestep is set to 1 / rate (one logged
-    sample per step). ``q3_range`` (lo, hi) [m] must stay > 0: at q3 = 0 the inertia about
-    q2 is zero and the simulation is singular.
+
+def _effector_names() -> tuple[str, ...]:
+    from spinbot.effectors import available
+
+    return tuple(available())
+
+
+@dataclass(frozen=True)
+class ModelOverrides:
+    """Changes to the Spinbot model, applied through MjSpec. ``None`` keeps the model's value.
+
+    Validation lives here only: every override that reaches :func:`apply_overrides` is valid.
     """
-    if q3_range is not None:
-        lo, hi = (float(v) for v in q3_range)
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise InputError(f"q3 range must be two finite values lo < hi, got {list(q3_range)}")
-        if lo <= 0:
-            raise InputError(
-                f"q3 range [{lo}, {hi}] m reaches 0: the inertia about q2 (m2 q3^2) vanishes there"
-            )
-        spec.joint("q3").range = [lo, hi]
-    if rate is not None:
-        if not (math.isfinite(rate) and rate > 0):
-            raise InputError(f"rate must be a positive frequency [Hz], got {rate}")
-        spec.option.timestep = 1.0 / float(rate)
-    if m1 is not None:
-        if not m1 > 0:
-            raise InputError(f"m1 must be positive, got {m1} kg")
-        spec.body(CARRIAGE).mass = float(m1)
-    if m2 is not None:
-        if not m2 > 0:
-            raise InputError(f"m2 must be positive, got {m2} kg")
-        spec.body(EFFECTOR).mass = float(m2)
-    if g is not None:
-        if not (math.isfinite(g) and g >= 0):
-            raise InputError(f"gravity must be a finite value >= 0 m/s^2, got {g}")
-        spec.option.gravity = [0.0, 0.0, -float(g)]
-    for attr, vals, unit in (("damping", damping, "N s/m"), ("frictionloss", friction, "N")):
+
+    m1: float | None = option(None, help="point mass at joint 2", unit="kg",
+                              default_text="the model's value, 1.0")
+    m2: float | None = option(None, help="point mass at E", unit="kg",
+                              default_text="the model's value, 1.5")
+    g: float | None = option(None, help="gravitational acceleration (positive, along -z)",
+                             unit="m/s^2", flag="--gravity",
+                             default_text="the model's value, 9.81")
+    damping: tuple[float, float, float] | None = option(
+        None, help="viscous damping per joint", unit="N s/m, N m s/rad, N s/m", n=3,
+        metavar="D1,D2,D3", default_text="the model's value, 0")
+    friction: tuple[float, float, float] | None = option(
+        None, help="Coulomb friction per joint", unit="N, N m, N", n=3, metavar="F1,F2,F3",
+        default_text="the model's value, 0")
+    rotor_inertia: float | None = option(None, help="rotor inertia of joint q2", unit="kg m^2",
+                                         default_text="the model's value, 0")
+    kp: tuple[float, float, float] | None = option(
+        None, help="PD position gains", unit="N/m, N m/rad, N/m", n=3, metavar="K1,K2,K3",
+        default_text="the model's value")
+    kd: tuple[float, float, float] | None = option(
+        None, help="PD velocity gains", unit="N s/m, N m s/rad, N s/m", n=3, metavar="K1,K2,K3",
+        default_text="the model's value")
+    rate: float | None = option(None, help="logging and control rate = 1 / control period",
+                                unit="Hz", default_text="the model's value, 500")
+    q3_range: tuple[float, float] | None = option(
+        None, help="range of the radial joint q3, both > 0", unit="m", n=2, metavar="LO,HI",
+        default_text="the model's value, 0.1,1.0")
+    end_effector: str | None = option(
+        None, help="mount an end effector at E: gripper (0.4 kg point mass) or racket (0.25 kg with "
+             "rotational inertia); see models/gripper, models/racket",
+        parse=str, metavar="NAME", default_text="none")
+
+    def __post_init__(self):
+        for name, n in (("damping", 3), ("friction", 3), ("kp", 3), ("kd", 3), ("q3_range", 2)):
+            object.__setattr__(self, name, _opt_vec(n, name)(getattr(self, name)))
+        for name, unit in (("m1", "kg"), ("m2", "kg"), ("rate", "Hz")):
+            v = getattr(self, name)
+            if v is not None and not (_is_real(v) and math.isfinite(v) and v > 0):
+                raise InputError(f"{name} must be a finite value > 0 {unit}, got {v!r}")
+        for name, unit in (("g", "m/s^2"), ("rotor_inertia", "kg m^2")):
+            v = getattr(self, name)
+            if v is not None and not (_is_real(v) and math.isfinite(v) and v >= 0):
+                label = "gravity" if name == "g" else name.replace("_", " ")
+                raise InputError(f"{label} must be a finite value >= 0 {unit}, got {v!r}")
+        for name in ("damping", "friction", "kp", "kd"):
+            v = getattr(self, name)
+            if v is not None and not all(math.isfinite(x) and x >= 0 for x in v):
+                raise InputError(f"{name} must be finite and >= 0 per joint, got {list(v)}")
+        if self.q3_range is not None:
+            lo, hi = self.q3_range
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise InputError(
+                    f"q3 range must be two finite values lo < hi [m], got {list(self.q3_range)}")
+            if lo <= 0:
+                raise InputError(
+                    f"q3 range [{lo}, {hi}] m reaches 0: the inertia about q2 (m2 q3^2) vanishes"
+                    " there; give lo > 0")
+        if self.end_effector is not None:
+            names = _effector_names()
+            if self.end_effector not in names:
+                raise InputError(f"unknown end effector {self.end_effector!r}; choose one of "
+                                 f"{', '.join(names)}")
+
+    @classmethod
+    def coerce(cls, value: ModelOverrides | dict | None) -> ModelOverrides:
+        """A ModelOverrides from itself, a dict of its fields (e.g. a dataset's metadata)
+        or None; unknown keys are refused."""
+        if value is None:
+            return cls()
+        if isinstance(value, cls):
+            return value
+        if not isinstance(value, dict):
+            raise InputError(f"model overrides must be a mapping, got {type(value).__name__}")
+        known = {f.name for f in dataclasses.fields(cls)}
+        bad = sorted(set(value) - known)
+        if bad:
+            raise InputError(f"unknown model override {', '.join(bad)}; valid: "
+                             f"{', '.join(sorted(known))}")
+        return cls(**value)
+
+    def given(self) -> dict:
+        """The overrides that are set (not None)."""
+        return {k: v for k, v in dataclasses.asdict(self).items() if v is not None}
+
+
+def _is_real(v) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+
+
+def apply_overrides(spec: mujoco.MjSpec, overrides: ModelOverrides | None = None,
+                    **kwargs) -> mujoco.MjSpec:
+    """Edit ``spec`` in place (MjSpec API) and return it; see :class:`ModelOverrides`.
+
+    ``rate`` is the logging rate [Hz]: the model's timestep becomes 1 / rate. Keyword
+    arguments are the fields of ModelOverrides (validated there). The end effector is mounted
+    by :func:`build_model`.
+    """
+    ov = ModelOverrides.coerce(overrides) if not kwargs else ModelOverrides(**kwargs)
+    if ov.q3_range is not None:
+        spec.joint("q3").range = list(ov.q3_range)
+    if ov.rate is not None:
+        spec.option.timestep = 1.0 / float(ov.rate)
+    if ov.m1 is not None:
+        spec.body(CARRIAGE).mass = float(ov.m1)
+    if ov.m2 is not None:
+        spec.body(EFFECTOR).mass = float(ov.m2)
+    if ov.g is not None:
+        spec.option.gravity = [0.0, 0.0, -float(ov.g)]
+    for attr, vals in (("damping", ov.damping), ("frictionloss", ov.friction)):
         if vals is not None:
-            vals = _vec3(vals, attr)
-            if any(v < 0 for v in vals):
-                raise InputError(f"{attr} must be >= 0 per joint, got {list(vals)} ({unit})")
             for j, v in zip(JOINTS, vals, strict=True):
                 cur = getattr(spec.joint(j), attr)
                 if np.ndim(cur):  # MjSpec stores damping per dof as a vector
@@ -167,15 +257,10 @@ def apply_overrides(
                     cur[0] = v
                     v = cur
                 setattr(spec.joint(j), attr, v)
-    if rotor_inertia is not None:
-        if not (math.isfinite(rotor_inertia) and rotor_inertia >= 0):
-            raise InputError(f"rotor inertia must be >= 0 kg m^2, got {rotor_inertia}")
-        spec.joint("q2").armature = float(rotor_inertia)
-    for idx, vals, name in ((1, kp, "kp"), (2, kd, "kd")):
+    if ov.rotor_inertia is not None:
+        spec.joint("q2").armature = float(ov.rotor_inertia)
+    for idx, vals in ((1, ov.kp), (2, ov.kd)):
         if vals is not None:
-            vals = _vec3(vals, name)
-            if any(v < 0 for v in vals):
-                raise InputError(f"{name} must be >= 0 per joint, got {list(vals)}")
             for a, v in zip(ACTUATORS, vals, strict=True):
                 bias = np.array(spec.actuator(a).biasprm)
                 bias[idx] = -v
@@ -183,19 +268,25 @@ def apply_overrides(
     return spec
 
 
-def build_model(**overrides) -> mujoco.MjModel:
-    """Compile the Spinbot scene with optional overrides (see :func:`apply_overrides`).
+def build_model(overrides: ModelOverrides | dict | None = None, *, scene: bool = True,
+                **kwargs) -> mujoco.MjModel:
+    """Compile the Spinbot with optional overrides (a :class:`ModelOverrides`, a dict of its
+    fields, or its fields as keywords).
 
     ``end_effector`` (a name from :mod:`spinbot.effectors`) mounts an effector at site E;
     ``scene=False`` compiles the robot without floor, light and cameras.
     """
-    effector = overrides.pop("end_effector", None)
-    spec = load_spec(scene=overrides.pop("scene", True))
-    if effector:
+    if kwargs:
+        if overrides is not None:
+            raise InputError("give model overrides as one ModelOverrides or as keywords, not both")
+        overrides = ModelOverrides.coerce(kwargs)
+    ov = ModelOverrides.coerce(overrides)
+    spec = load_spec(scene=scene)
+    if ov.end_effector:
         from spinbot.effectors import mount
 
-        mount(spec, effector)
-    apply_overrides(spec, **overrides)
+        mount(spec, ov.end_effector)
+    apply_overrides(spec, ov)
     try:
         return spec.compile()
     except ValueError as exc:  # pragma: no cover - the shipped model compiles

@@ -5,8 +5,8 @@ import pytest
 from robokit.errors import InputError
 from spinbot import identify
 from spinbot.effectors import available
+from spinbot.generation import GenerateConfig, generate_dataset
 from spinbot.model import build_model, read_params
-from spinbot.simulate import GenerateConfig, generate_dataset
 from tests.conftest import run_cli
 
 

@@ -3,7 +3,7 @@ import pytest
 
 from robokit.errors import InputError
 from spinbot import dataset
-from spinbot.simulate import GenerateConfig, generate, generate_dataset
+from spinbot.generation import GenerateConfig, generate, generate_dataset
 
 
 @pytest.mark.parametrize("ext", [".txt", ".npz", ".csv"])
@@ -12,6 +12,7 @@ def test_round_trip(tmp_path, ext):
     path = dataset.write(tmp_path / f"d{ext}", ds)
     back = dataset.read(path)
     np.testing.assert_allclose(back.signals, ds.signals, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(back.desired, ds.desired, rtol=1e-9, atol=1e-12)
     if ext != ".txt":
         np.testing.assert_array_equal(back.traj, ds.traj)
         np.testing.assert_allclose(back.t, ds.t, atol=1e-9)
@@ -29,7 +30,7 @@ def test_txt_is_homework_layout(tmp_path):
 
 def test_chunked_write_matches(tmp_path, monkeypatch):
     cfg = GenerateConfig(samples=200, trajectories=4)
-    import spinbot.simulate as sim
+    import spinbot.generation as sim
 
     monkeypatch.setattr(sim, "CHUNK_SAMPLES", 200)
     for ext in (".npz", ".txt", ".csv"):
@@ -78,3 +79,36 @@ def test_bad_files(tmp_path, content, msg):
 def test_missing_file(tmp_path):
     with pytest.raises(InputError, match="no such file"):
         dataset.read(tmp_path / "nope.txt")
+
+
+def test_dataset_without_desired_round_trips(tmp_path):
+    ds = generate_dataset(GenerateConfig(samples=40))
+    bare = dataset.Dataset(ds.t, ds.traj, ds.q, ds.qd, ds.qdd, ds.u, ds.meta)
+    for ext in (".txt", ".npz", ".csv"):
+        back = dataset.read(dataset.write(tmp_path / f"b{ext}", bare))
+        assert not back.has_desired
+        np.testing.assert_allclose(back.signals, ds.signals, rtol=1e-9, atol=1e-12)
+
+
+def _npz(path, **changes):
+    ds = generate_dataset(GenerateConfig(samples=30, trajectories=2))
+    cols = {c: np.asarray(v) for c, v in zip(dataset.COLUMNS, [ds.t, ds.traj, *ds.signals.T],
+                                              strict=True)}
+    cols["meta"] = np.array("{}")
+    cols.update(changes)
+    np.savez(path, **cols)
+    return path
+
+
+@pytest.mark.parametrize("change,msg", [
+    (dict(meta=np.array(["a", "b"])), "meta must be one JSON string"),
+    (dict(meta=np.array("[1, 2]")), "must be a JSON object"),
+    (dict(t=np.zeros(10)), "column t has 10 rows"),
+    (dict(traj=np.zeros(60) + 0.5), "whole numbers"),
+    (dict(traj=np.zeros(60) + 1j), "complex"),
+    (dict(q1=np.zeros((60, 2))), "shape"),
+])
+def test_bad_npz(tmp_path, change, msg):
+    p = _npz(tmp_path / "bad.npz", **change)
+    with pytest.raises(InputError, match=msg):
+        dataset.read(p)

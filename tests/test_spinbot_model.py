@@ -87,3 +87,18 @@ def test_gravity_pulls_down_q1():
     d.qpos[2] = 0.5
     mujoco.mj_forward(m, d)
     assert d.qacc[0] == pytest.approx(-9.81)  # no control: free fall along q1
+
+
+def test_overrides_config_validates_and_broadcasts():
+    from spinbot.model import ModelOverrides
+
+    assert ModelOverrides(damping=0.5).damping == (0.5, 0.5, 0.5)
+    assert ModelOverrides(q3_range=[0.2, 0.9]).q3_range == (0.2, 0.9)
+    assert ModelOverrides(m1=2.0).given() == {"m1": 2.0}
+    for kw, msg in ((dict(q3_range=(0.0, 1.0)), "reaches 0"), (dict(q3_range=(0.5, 0.2)), "lo < hi"),
+                    (dict(kp=(1, 2)), "1 or 3"), (dict(end_effector="hat"), "choose one of"),
+                    (dict(rate=float("inf")), "rate"), (dict(rotor_inertia=-1), "rotor")):
+        with pytest.raises(InputError, match=msg):
+            ModelOverrides(**kw)
+    with pytest.raises(InputError, match="unknown model override"):
+        build_model(mass=3)
