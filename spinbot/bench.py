@@ -1,4 +1,12 @@
-"""Throughput of dataset generation against the bare physics of the same model."""
+"""Throughput of dataset generation against the bare physics of the same model.
+
+``generate`` runs the digital controller once per control period in numpy (batched over the
+trajectories) and one RK4 step per period in MuJoCo's threads; the bare baseline steps the same
+compiled model (same timestep, integrator and substeps, constraints disabled as generation does)
+open loop in one ``Batch.step`` call, so the ratio is the cost of the controller, the logging
+and the sensor model. The model before issue 9 (implicit PD inside the actuators, one
+``implicitfast`` step per sample) is timed in the same run for reference.
+"""
 
 from __future__ import annotations
 
@@ -8,8 +16,9 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
+from robokit.errors import InputError
 from spinbot.generation import GenerateConfig, generate
-from spinbot.model import build_model
+from spinbot.model import build_model, load_spec
 
 
 def _best(fn, repeats: int) -> float:
@@ -21,12 +30,20 @@ def _best(fn, repeats: int) -> float:
     return min(times)
 
 
+def _bare_batch(model: mujoco.MjModel, nsim: int, threads: int):
+    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT  # as generate does
+    return mjbatch.Batch(model, nsim=nsim, nthread=threads)
+
+
 def run(samples: int = 5000, trajectories: int = 200, threads: int = 0, repeats: int = 3,
         loop_samples: int = 20000) -> dict:
-    """Samples/s of ``generate`` vs ``Batch.step`` (same model, steps, threads) vs a Python loop.
-
-    Each rate is the best of ``repeats`` runs: this machine is shared and noisy.
-    """
+    """Samples/s of ``generate`` and of the bare batched physics (best of ``repeats``,
+    interleaved: this machine is shared and its load drifts)."""
+    for name, v in (("samples", samples), ("trajectories", trajectories), ("repeats", repeats)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise InputError(f"{name} must be an integer >= 1, got {v!r}")
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 0:
+        raise InputError(f"threads must be an integer >= 0 (0: all CPUs), got {threads!r}")
     cfg = GenerateConfig(samples=samples, trajectories=trajectories, threads=threads)
     total = cfg.total
 
@@ -34,45 +51,66 @@ def run(samples: int = 5000, trajectories: int = 200, threads: int = 0, repeats:
         for _ in generate(cfg):
             pass
 
-
-    model = build_model(scene=False)
-    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT  # as generate does
-    b = mjbatch.Batch(model, nsim=trajectories, nthread=threads)
+    bare_b = _bare_batch(build_model(scene=False), trajectories, threads)
 
     def bare():
-        b.reset()
-        b.qpos[:, 2] = 0.5
-        b.step(nstep=samples)
+        bare_b.reset()
+        bare_b.qpos[:, 2] = 0.5
+        bare_b.ctrl[:] = (24.525, 0.0, 0.0)
+        bare_b.step(nstep=samples)
 
-    # interleaved, best of each: this machine is shared, and load drifts between runs
-    t_gen = t_bare = np.inf
-    for _ in range(repeats):
-        t_gen = min(t_gen, _best(gen, 1))
-        t_bare = min(t_bare, _best(bare, 1))
+    # the physics before issue 9: PD in affine actuators, implicitfast, one step a sample
+    spec = load_spec(scene=False)
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    for name, kp, kd in zip(("q1", "q2", "q3"), (1000, 200, 1000), (100, 18, 77), strict=True):
+        act = spec.actuator(name)
+        act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+        act.biasprm = [0, -kp, -kd] + [0] * 7
+    old_b = _bare_batch(spec.compile(), trajectories, threads)
+    old_ctrl = np.zeros((trajectories, samples, 3))
+    old_ctrl[...] = (24.525, 0.0, 500.0)
+
+    def old():
+        old_b.reset()
+        old_b.qpos[:, 2] = 0.5
+        old_b.rollout(samples, control=old_ctrl, record=("sensordata", "qacc", "actuator_force"))
+
+    from spinbot.controller import PDController
+    from spinbot.model import read_params
 
     m1 = build_model(scene=False)
     d = mujoco.MjData(m1)
+    ctl = PDController(read_params(m1))
     log = np.empty((loop_samples, 12))
+    q_des, qd_des = np.array([0.0, 0.0, 0.5]), np.zeros(3)
 
-    def loop():
+    def loop():  # the same physics and logging, one simulation, Python every sample
         mujoco.mj_resetData(m1, d)
         d.qpos[2] = 0.5
         for k in range(loop_samples):
-            d.ctrl[:] = (0.0, 0.0, 500.0)
+            u = ctl.torque(d.qpos, d.qvel, q_des, qd_des)
+            d.ctrl[:] = u
             mujoco.mj_forward(m1, d)
-            log[k, 0:3], log[k, 3:6], log[k, 6:9], log[k, 9:12] = (
-                d.qpos, d.qvel, d.qacc, d.actuator_force)
+            log[k, 0:3], log[k, 3:6], log[k, 6:9], log[k, 9:12] = d.qpos, d.qvel, d.qacc, u
             mujoco.mj_step(m1, d)
 
+    t_gen = t_bare = t_old = np.inf
+    for _ in range(repeats):
+        t_gen = min(t_gen, _best(gen, 1))
+        t_bare = min(t_bare, _best(bare, 1))
+        t_old = min(t_old, _best(old, 1))
     t_loop = _best(loop, 1)
-    gen_rate, bare_rate, loop_rate = total / t_gen, total / t_bare, loop_samples / t_loop
+    gen_rate, bare_rate, old_rate = total / t_gen, total / t_bare, total / t_old
+    loop_rate = loop_samples / t_loop
     return {
         "samples": total,
         "trajectories": trajectories,
         "threads": threads or "all",
+        "physics": "RK4, one step per 2 ms control period, digital PD with zero-order hold",
         "generate_samples_per_s": gen_rate,
         "bare_steps_per_s": bare_rate,
-        "python_loop_samples_per_s": loop_rate,
         "generate_over_bare": gen_rate / bare_rate,
+        "python_loop_samples_per_s": loop_rate,
         "generate_over_loop": gen_rate / loop_rate,
+        "old_physics_rollout_samples_per_s": old_rate,
     }

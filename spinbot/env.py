@@ -31,9 +31,9 @@ SPINBOT_FORCE_LIMITS = (100.0, 50.0, 200.0)
 
 
 def spinbot_physics() -> SpinbotPhysics:
-    from spinbot.model import ACTUATORS, apply_overrides, load_spec
+    from spinbot.model import ACTUATORS, load_spec
 
-    spec = apply_overrides(load_spec(), kp=(0, 0, 0), kd=(0, 0, 0))  # plain force motors
+    spec = load_spec()  # the actuators are joint-force motors; the agent is the controller
     for name, lim in zip(ACTUATORS, SPINBOT_FORCE_LIMITS, strict=True):
         act = spec.actuator(name)
         act.ctrllimited = 1

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Iterator
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import mujoco
@@ -19,8 +18,8 @@ from robokit.config import option
 from robokit.errors import InputError
 from spinbot import sensors
 from spinbot.dataset import Dataset
-from spinbot.model import ModelOverrides, build_model, joint_ranges, read_params
-from spinbot.simulator import Simulator, check_ranges
+from spinbot.model import JOINTS, ModelOverrides, build_model, joint_ranges, read_params
+from spinbot.simulator import Simulator, Unstable, check_trajectories
 from spinbot.trajectories import FAMILIES, Excitation, make_excitation
 
 #: samples per simulated chunk (memory ~ 200 bytes a sample)
@@ -54,6 +53,8 @@ class GenerateConfig:
     margin: float = option(0.15, help="fraction of each joint range the desired trajectory "
                                       "keeps free at both ends, in [0, 0.5)", unit="1")
     threads: int = option(0, help="simulation threads (0: all CPUs); results do not depend on it")
+    substeps: int = option(1, help="RK4 steps per control period (the torque is held over the "
+                                   "period); 1 is converged, more is for convergence studies")
     overrides: ModelOverrides = option(factory=ModelOverrides, cli=False,
                                        help="model parameter overrides")
 
@@ -84,6 +85,7 @@ class GenerateConfig:
         if isinstance(self.threads, bool) or not isinstance(self.threads, (int, np.integer)) or (
                 self.threads < 0):
             raise InputError(f"threads must be an integer >= 0 (0: all CPUs), got {self.threads!r}")
+        _positive_int("substeps", self.substeps)
         object.__setattr__(self, "overrides", ModelOverrides.coerce(self.overrides))
 
     @property
@@ -105,11 +107,14 @@ def generate(config: GenerateConfig, progress: bool = False) -> Iterator[Dataset
     """Yield the dataset in chunks of whole trajectories (at most ~CHUNK_SAMPLES samples).
 
     The chunking depends only on the configuration, so results are identical for any
-    thread count.
+    thread count. Raises InputError before simulating if the controller cannot be stable or
+    the work cannot fit in memory, and naming the trajectory and time if a simulation
+    becomes unstable; nothing unstable is ever yielded.
     """
     model = build_model(config.overrides, scene=False)
     params = read_params(model)
     dt = float(model.opt.timestep)
+    check_feasible(config, model, params)
     limits = trajectory_limits(model, config.margin)
     rng = np.random.default_rng(config.seed)
     duration = config.samples * dt
@@ -118,16 +123,15 @@ def generate(config: GenerateConfig, progress: bool = False) -> Iterator[Dataset
     )
     per_chunk = max(1, min(config.trajectories, CHUNK_SAMPLES // config.samples))
     steps_per_piece = max(1, min(config.samples, CHUNK_SAMPLES // per_chunk))
-    sim = Simulator(model, nsim=per_chunk, threads=config.threads)
+    sim = Simulator(model, nsim=per_chunk, threads=config.threads, substeps=config.substeps)
     full_range = joint_ranges(model)
-    meta = metadata(config, params)
+    meta = metadata(config, params, sim.controller)
 
     bar = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=config.total, unit="sample", unit_scale=True, desc="generate")
-    pool = ThreadPoolExecutor(max_workers=1)
     try:
         for first in range(0, config.trajectories, per_chunk):
             ids = np.arange(first, min(first + per_chunk, config.trajectories))
@@ -135,38 +139,31 @@ def generate(config: GenerateConfig, progress: bool = False) -> Iterator[Dataset
             t_all = np.arange(config.samples) * dt
             q0, qd0 = exc.evaluate(t_all[:1])
             sim.reset(q0[:, 0], qd0[:, 0])
-            b = len(ids)
-            bufs = sim.buffers(b, config.samples)
-            des = {"q_des": np.empty((b, config.samples, 3)),
-                   "qd_des": np.empty((b, config.samples, 3))}
-            for s in range(0, config.samples, steps_per_piece):
+            b, n = len(ids), config.samples
+            log = sim.buffers(b, n)
+            des = {"q_des": np.empty((b, n, 3)), "qd_des": np.empty((b, n, 3))}
+            for s in range(0, n, steps_per_piece):
                 t = t_all[s : s + steps_per_piece]
-                # groups of simulations: the next group's desired trajectories are evaluated
-                # in numpy while MuJoCo's threads simulate this one (both release the GIL),
-                # and each group records straight into its contiguous rows of the buffers
-                groups = np.array_split(np.arange(b), min(4, b))
-                piece = bufs if len(t) == config.samples else None
-                if piece is None:
-                    piece = {k: np.empty((b, len(t), v.shape[2])) for k, v in bufs.items()}
-                nxt = _subset(exc, groups[0]).evaluate(t)
-                for gi, g in enumerate(groups):
-                    out = {k: v[g[0] : g[-1] + 1] for k, v in piece.items()}
-                    des["q_des"][g[0] : g[-1] + 1, s : s + len(t)] = nxt[0]
-                    des["qd_des"][g[0] : g[-1] + 1, s : s + len(t)] = nxt[1]
-                    running = pool.submit(sim.run, *nxt, g, out)
-                    if gi + 1 < len(groups):
-                        nxt = _subset(exc, groups[gi + 1]).evaluate(t)
-                    running.result()
-                if piece is not bufs:  # a long trajectory simulated in several pieces
+                q_des, qd_des = exc.evaluate(t)
+                des["q_des"][:, s : s + len(t)] = q_des
+                des["qd_des"][:, s : s + len(t)] = qd_des
+                whole = len(t) == n
+                piece = log if whole else {k: np.empty((b, len(t), 3)) for k in log}
+                try:
+                    sim.run(q_des, qd_des, out=piece)
+                except Unstable as exc_:
+                    raise _unstable(exc_, first, (s + exc_.sample) * dt, config) from None
+                if not whole:  # a long trajectory simulated in several pieces
                     for k, v in piece.items():
-                        bufs[k][:, s : s + len(t)] = v
+                        log[k][:, s : s + len(t)] = v
                 if bar is not None:
                     bar.update(b * len(t))
-            log = sim.split(bufs)
-            check_ranges(log["q"], full_range)
+            try:
+                check_trajectories(log, full_range, dt, first)
+            except Unstable as exc_:
+                raise _unstable(exc_, first, exc_.sample * dt, config) from None
             sensors.apply(log, config.noise, rng, dt, config.differentiate,
                           config.savgol_window, config.savgol_order)
-            n = config.samples
             yield Dataset(
                 t=np.tile(t_all, b),
                 traj=np.repeat(ids, n),
@@ -179,9 +176,71 @@ def generate(config: GenerateConfig, progress: bool = False) -> Iterator[Dataset
                 meta=meta,
             )
     finally:
-        pool.shutdown(wait=True)
         if bar is not None:
             bar.close()
+
+
+def _unstable(exc: Unstable, first: int, t: float, config: GenerateConfig) -> InputError:
+    return InputError(
+        f"trajectory {first + exc.row}: the simulation is unstable at t = {t:.4g} s "
+        f"({exc.what}, joint {JOINTS[exc.joint]}); nothing was written. Bring the model "
+        "parameters you changed (" + (", ".join(_flags(config)) or "none") + ") back towards "
+        "the model's values, or lower --fmax")
+
+
+def _flags(config: GenerateConfig) -> list[str]:
+    names = {"g": "--gravity"}
+    return [names.get(k, "--" + k.replace("_", "-")) for k in config.overrides.given()]
+
+
+#: bytes held per sample while a chunk is simulated and written (signals, desired, buffers)
+BYTES_PER_SAMPLE = 8 * 3 * 14
+
+
+def memory_estimate(config: GenerateConfig) -> int:
+    """Bytes the generation holds at once (one chunk of trajectories)."""
+    per_chunk = max(1, min(config.trajectories, CHUNK_SAMPLES // config.samples))
+    return per_chunk * config.samples * BYTES_PER_SAMPLE
+
+
+def check_feasible(config: GenerateConfig, model: mujoco.MjModel, params) -> None:
+    """InputError before any work when the configuration cannot work: memory it cannot have,
+    an excitation above the controller's Nyquist frequency, torques MuJoCo refuses, or a
+    digital loop that cannot be stable."""
+    need = memory_estimate(config)
+    avail = _available_memory()
+    if avail is not None and need > avail:
+        raise InputError(
+            f"{config.samples} samples per trajectory need about {need / 2**30:.3g} GiB at once "
+            f"(one trajectory is simulated whole), more than the {avail / 2**30:.3g} GiB "
+            "available; use fewer --samples and more --trajectories")
+    nyquist = 0.5 / params.timestep
+    if config.fmax >= nyquist:
+        raise InputError(
+            f"fmax {config.fmax:g} Hz is at or above the Nyquist frequency of the "
+            f"{1 / params.timestep:g} Hz controller ({nyquist:g} Hz); lower --fmax")
+    from spinbot.controller import check_stable
+    from spinbot.dynamics import gravity_compensation
+    from spinbot.simulator import MJ_MAXVAL
+
+    gc = float(gravity_compensation(params)[0])
+    if not gc <= MJ_MAXVAL:
+        raise InputError(
+            f"the weight to carry, (m1 + m2) g = {gc:.3g} N, exceeds the largest force MuJoCo "
+            f"applies ({MJ_MAXVAL:g} N); lower --gravity, --m1 or --m2")
+    check_stable(model, params)
+
+
+def _available_memory() -> int | None:
+    """MemAvailable of /proc/meminfo [bytes], or None where there is none."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
 
 
 def generate_dataset(config: GenerateConfig) -> Dataset:
@@ -196,13 +255,13 @@ def _subset(exc: Excitation, ids: np.ndarray) -> Excitation:
     return dataclasses.replace(exc, amp=exc.amp[ids], freq=exc.freq[ids], phase=exc.phase[ids])
 
 
-def metadata(config: GenerateConfig, params) -> dict:
+def metadata(config: GenerateConfig, params, controller=None) -> dict:
     """Everything needed to reproduce a dataset."""
     import importlib.metadata as im
     import platform
 
     from robokit.config import to_dict
-    from spinbot.controller import DESCRIPTION
+    from spinbot.controller import PDController
 
     def ver(pkg):
         try:
@@ -217,7 +276,8 @@ def metadata(config: GenerateConfig, params) -> dict:
         "log_dt": params.timestep,
         "log_rate_hz": 1.0 / params.timestep,
         "params": params.as_dict(),
-        "controller": DESCRIPTION,
+        "controller": (controller or PDController(params)).describe(),
+        "integrator": f"RK4, {config.substeps} step(s) per control period",
         "config": cfg,
         "versions": {
             "hw5-robot-learning": ver("hw5-robot-learning"),

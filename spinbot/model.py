@@ -20,7 +20,8 @@ from robokit.errors import InputError
 from robokit.paths import model_path
 
 JOINTS = ("q1", "q2", "q3")
-ACTUATORS = ("u1", "u2", "u3")
+#: the joint-force motors, named after their joints
+ACTUATORS = JOINTS
 CARRIAGE, EFFECTOR = "carriage", "effector"
 #: Logging period of the homework, seconds (500 Hz). The model's timestep equals it.
 LOG_DT = 0.002
@@ -44,9 +45,9 @@ class SpinbotParams:
       damping: viscous damping per joint [N s/m, N m s/rad, N s/m].
       friction: Coulomb friction per joint [N, N m, N] (MuJoCo ``frictionloss``).
       rotor_inertia: rotor inertia on joint q2 (MuJoCo ``armature``) [kg m^2].
-      kp: PD position gains per joint [N/m, N m/rad, N/m].
-      kd: PD velocity gains per joint [N s/m, N m s/rad, N s/m].
-      timestep: physics timestep [s].
+      kp: gains of the digital PD per joint [N/m, N m/rad, N/m] (custom numeric "kp").
+      kd: velocity gains per joint [N s/m, N m s/rad, N s/m] (custom numeric "kd").
+      timestep: physics timestep = control and logging period [s].
     """
 
     m1: float
@@ -55,8 +56,8 @@ class SpinbotParams:
     damping: tuple[float, float, float] = (0.0, 0.0, 0.0)
     friction: tuple[float, float, float] = (0.0, 0.0, 0.0)
     rotor_inertia: float = 0.0
-    kp: tuple[float, float, float] = (1000.0, 200.0, 1000.0)
-    kd: tuple[float, float, float] = (100.0, 18.0, 77.0)
+    kp: tuple[float, float, float] = (1000.0, 30.0, 1000.0)
+    kd: tuple[float, float, float] = (100.0, 7.0, 77.0)
     timestep: float = LOG_DT
 
     def __post_init__(self):
@@ -93,7 +94,6 @@ def read_params(model: mujoco.MjModel) -> SpinbotParams:
     """Read the parameters from a compiled model (masses, g, joint terms, PD gains)."""
     jids = [model.joint(j).id for j in JOINTS]
     dofs = [int(model.jnt_dofadr[j]) for j in jids]
-    aids = [model.actuator(a).id for a in ACTUATORS]
     # the effector subtree carries m2; bodies of a mounted end effector count with it
     eff = model.body(EFFECTOR).id
     m2 = float(model.body_subtreemass[eff])
@@ -105,8 +105,8 @@ def read_params(model: mujoco.MjModel) -> SpinbotParams:
         damping=tuple(float(model.dof_damping[d]) for d in dofs),
         friction=tuple(float(model.dof_frictionloss[d]) for d in dofs),
         rotor_inertia=float(model.dof_armature[dofs[1]]),
-        kp=tuple(float(-model.actuator_biasprm[a, 1]) for a in aids),
-        kd=tuple(float(-model.actuator_biasprm[a, 2]) for a in aids),
+        kp=tuple(float(v) for v in model.numeric("kp").data),
+        kd=tuple(float(v) for v in model.numeric("kd").data),
         timestep=float(model.opt.timestep),
     )
 
@@ -259,12 +259,9 @@ def apply_overrides(spec: mujoco.MjSpec, overrides: ModelOverrides | None = None
                 setattr(spec.joint(j), attr, v)
     if ov.rotor_inertia is not None:
         spec.joint("q2").armature = float(ov.rotor_inertia)
-    for idx, vals in ((1, ov.kp), (2, ov.kd)):
+    for name, vals in (("kp", ov.kp), ("kd", ov.kd)):
         if vals is not None:
-            for a, v in zip(ACTUATORS, vals, strict=True):
-                bias = np.array(spec.actuator(a).biasprm)
-                bias[idx] = -v
-                spec.actuator(a).biasprm = bias
+            spec.numeric(name).data = [float(v) for v in vals]
     return spec
 
 

@@ -1,12 +1,24 @@
-"""Batched physics of the PD-controlled Spinbot: ``mujoco.batch`` rollouts, no Python per step.
+"""Batched physics of the Spinbot under its digital controller, logged at the control rate.
 
-Each logged sample holds the state *before* a step and that step's acceleration and actuator
-force, all from one ``mj_forward``, so that for every sample
+Each control period the controller (:mod:`spinbot.controller`) computes the torque from the
+sampled state of every simulation at once (numpy, batch first), and ``mujoco.batch`` advances
+all simulations by one period under that held torque (C threads, one RK4 step, or ``substeps``
+finer steps for convergence studies). The Python work is per control period and batched over
+the simulations, never per simulation.
+
+Each logged sample k holds, at t_k = k T: the state (q, qd), the torque u_k that acted from
+t_k on, and the acceleration qdd that happened at t_k, from the ``mj_forward`` that starts the
+step (MuJoCo's acceleration of site E, mapped to the joints by the exact kinematics of the
+chain). So on every sample, to round-off,
 
     u = inverse_dynamics(q, qd, qdd)      (+ damping and friction terms when enabled)
+
+and the logged motion obeys the logged torques: q is the converged rigid-body solution.
 """
 
 from __future__ import annotations
+
+import copy
 
 import mujoco
 import numpy as np
@@ -16,73 +28,171 @@ from robokit.errors import InputError
 from spinbot.controller import PDController
 from spinbot.model import JOINTS, read_params
 
-_SENSORS = tuple(f"{j}_pos" for j in JOINTS) + tuple(f"{j}_vel" for j in JOINTS)
-#: what a rollout records per sample
-RECORD = ("sensordata", "qacc", "actuator_force")
+#: a state beyond this many times the joint range (or a speed beyond 1e4 per second) is runaway
+_RUNAWAY = 1e3
+#: MuJoCo resets a simulation whose controls, velocities or accelerations exceed this
+MJ_MAXVAL = 1e10
+
+
+class Unstable(InputError):
+    """A simulation became unstable; ``row`` is its index in the batch, ``sample`` when."""
+
+    def __init__(self, row: int, sample: int, joint: int, what: str):
+        self.row, self.sample, self.joint, self.what = row, sample, joint, what
+        super().__init__(what)
+
+
+def _offset(model: mujoco.MjModel, component: int) -> int:
+    """Where a component starts in a row of the batch's state (mjSTATE_INTEGRATION)."""
+    lower = int(mujoco.mjtState.mjSTATE_INTEGRATION) & (int(component) - 1)
+    return mujoco.mj_stateSize(model, lower)
 
 
 class Simulator:
-    """Runs batches of PD-tracking simulations of one compiled model.
+    """Batches of digitally controlled Spinbot simulations of one compiled model.
 
-    ``run(q_des, qd_des, ids)`` continues simulations ``ids`` for as many steps as the desired
-    trajectory has samples and returns the logged signals; state persists between calls, so
-    long trajectories run in pieces.
+    ``run(q_des, qd_des)`` continues the simulations for as many control periods as the
+    desired trajectory (B, n, 3) has samples; state persists between calls, so long
+    trajectories run in pieces. ``substeps`` splits each period into that many RK4 steps
+    (the held torque is the same): 1 is converged (see models/spinbot/README.md).
     """
 
-    def __init__(self, model: mujoco.MjModel, nsim: int, threads: int = 0):
-        self.model = model
+    def __init__(self, model: mujoco.MjModel, nsim: int, threads: int = 0, substeps: int = 1):
+        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+            raise InputError(f"substeps must be an integer >= 1, got {substeps!r}")
         self.params = read_params(model)
+        self.period = float(model.opt.timestep)
+        model = copy.copy(model)
+        model.opt.timestep = self.period / substeps
+        self.substeps = substeps
         if self.params.friction == (0.0, 0.0, 0.0):
             # no frictionloss: the only constraints would be joint limits, which the
             # trajectories keep clear of (checked after each run); skipping the constraint
             # pipeline makes the step cheaper
             model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
+        self.model = model
         self.batch = mjbatch.Batch(model, nsim=nsim, nthread=threads)
         self.controller = PDController(self.params)
-        self._sens = [model.sensor(s).adr[0] for s in _SENSORS]
+        self._sens = self.batch.bind("sensordata")
+        st = mujoco.mjtState
+        x0 = _offset(model, st.mjSTATE_QPOS)
+        if _offset(model, st.mjSTATE_QVEL) != x0 + 3:  # pragma: no cover - the model's layout
+            raise RuntimeError("unexpected state layout")
+        c0 = _offset(model, st.mjSTATE_CTRL)
+        self._x, self._c = slice(x0, x0 + 6), slice(c0, c0 + model.nu)
+        adr = model.sensor("E_acc").adr[0]
+        self._acc = slice(adr, adr + 3)
+        self._gravity = np.asarray(model.opt.gravity, dtype=float).copy()
+        self._range = np.array([model.jnt_range[model.joint(j).id] for j in JOINTS])
+
+    def reset(self, q0: np.ndarray, qd0: np.ndarray) -> None:
+        """Start simulations 0..B-1 at (B, 3) positions and velocities."""
+        b = q0.shape[0]
+        self.batch.reset(ids=np.arange(b), stage=mujoco.mjtStage.mjSTAGE_NONE)
+        self.batch.state[:b, self._x] = np.concatenate([q0, qd0], axis=1)
 
     def buffers(self, b: int, n: int) -> dict[str, np.ndarray]:
-        """Empty record buffers for ``b`` simulations of ``n`` samples."""
-        m = self.model
-        return {"sensordata": np.empty((b, n, m.nsensordata)), "qacc": np.empty((b, n, m.nv)),
-                "actuator_force": np.empty((b, n, m.nu))}
+        """Empty (b, n, 3) buffers for q, qd, qdd, u."""
+        return {k: np.empty((b, n, 3)) for k in ("q", "qd", "qdd", "u")}
 
-    def reset(self, q0: np.ndarray, qd0: np.ndarray, ids: np.ndarray | None = None) -> None:
-        ids = np.arange(q0.shape[0]) if ids is None else np.asarray(ids)
-        self.batch.reset(ids=ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
-        self.batch.qpos[ids] = q0
-        self.batch.qvel[ids] = qd0
-
-    def run(self, q_des: np.ndarray, qd_des: np.ndarray, ids: np.ndarray | None = None,
+    def run(self, q_des: np.ndarray, qd_des: np.ndarray,
             out: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
-        """Step simulations ``ids`` (default 0..B-1) along desired (B, n, 3) trajectories,
-        one step a sample; ``out`` may give C-contiguous buffers (see :meth:`buffers`)."""
+        """Advance simulations 0..B-1 along desired (B, n, 3) trajectories, one control period
+        a sample, and return the logged q, qd, qdd, u (B, n, 3) (into ``out`` if given)."""
         b, n, _ = q_des.shape
-        ids = np.arange(b) if ids is None else np.asarray(ids)
-        ctrl = self.controller.ctrl(q_des, qd_des)
-        rec = self.batch.rollout(n, control=ctrl, record=RECORD, ids=ids, out=out)
-        status = self.batch.status[ids]
+        out = self.buffers(b, n) if out is None else out
+        ids = None if b == self.batch.nsim else np.arange(b)
+        state = self.batch.state[:b]  # live rows: time, qpos, qvel, ..., ctrl, ...
+        x, ctrl, time = state[:, self._x], state[:, self._c], state[:, 0]
+        sens = self._sens[:b]
+        gain = np.concatenate([self.controller.kp, self.controller.kd])
+        ff = self.controller.feedforward(q_des, qd_des)
+        lx, lu, lacc = np.empty((b, n, 6)), out["u"], np.empty((b, n, 3))
+        fb, fb6 = np.empty((b, 3)), np.empty((b, 6))
+        step, nsub, acc = self.batch.step, self.substeps, self._acc
+        t0 = time.copy()
+        for k in range(n):  # per control period, batched over the simulations
+            xk, u = lx[:, k], lu[:, k]
+            xk[...] = x
+            np.multiply(xk, gain, out=fb6)  # elementwise: bit-identical for any batch size
+            np.add(fb6[:, :3], fb6[:, 3:], out=fb)
+            np.subtract(ff[:, k], fb, out=u)  # u_k = kp (q_des - q) + kd (qd_des - qd) + g_comp
+            if not np.abs(u).max() <= MJ_MAXVAL:  # also NaN: stop before MuJoCo resets it
+                row, j = np.argwhere(~(np.abs(u) <= MJ_MAXVAL))[0]
+                raise Unstable(int(row), k, int(j), f"torque {u[row, j]:.3g}")
+            ctrl[...] = u
+            step(ids=ids, nstep=1)  # the sensors describe the step's start: t_k under u_k
+            lacc[:, k] = sens[:, acc]
+            if nsub > 1:
+                step(ids=ids, nstep=nsub - 1)
+        self._status(b)
+        # MuJoCo resets a simulation whose state or acceleration blows up (time restarts at 0)
+        lost = np.flatnonzero(np.abs(time - t0 - n * self.period) > 0.5 * self.period)
+        if lost.size:
+            row = int(lost[0])  # after the reset the clock restarted from 0
+            k = int(np.clip(n - 1 - round(float(time[row]) / self.period), 0, n - 1))
+            raise Unstable(row, k, 0, "MuJoCo reset the simulation (huge velocity or acceleration)")
+        out["q"][...] = lx[..., :3]
+        out["qd"][...] = lx[..., 3:]
+        out["qdd"][...] = self._joint_accelerations(out["q"], out["qd"], lacc)
+        return out
+
+    def _joint_accelerations(self, q, qd, acc):
+        """Joint accelerations (B, n, 3) from the world acceleration of E (B, n, 3), exact for
+        the chain (E at radius q3 on the turntable at angle q2, on the carriage at height q1).
+        Overwrites ``acc``."""
+        a = acc
+        a += self._gravity  # the sensor reads kinematic acceleration - gravity
+        c, s = np.cos(q[..., 1]), np.sin(q[..., 1])
+        a_r = a[..., 0] * c
+        a_r += a[..., 1] * s
+        a_t = a[..., 1] * c
+        a_t -= a[..., 0] * s
+        w = qd[..., 1]
+        a[..., 0] = a[..., 2]
+        a_t -= 2.0 * qd[..., 2] * w
+        a_t /= q[..., 2]
+        a[..., 1] = a_t
+        a_r += q[..., 2] * w * w
+        a[..., 2] = a_r
+        return a
+
+    def _status(self, b: int) -> None:
+        status = np.asarray(self.batch.status)[:b]
         if np.any(status != 0):
-            bad = int(ids[np.flatnonzero(status)[0]])
+            bad = int(np.flatnonzero(status)[0])
             raise InputError(
-                f"simulation {bad} failed: {self.batch.error(bad) or 'MuJoCo warning'}"
-            )
-        return rec
-
-    def split(self, rec: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """Views q, qd, qdd, u (B, n, 3) of recorded buffers (no copies)."""
-        sens = rec["sensordata"]
-        p, v = self._sens[0], self._sens[3]
-        return {"q": sens[..., p : p + 3], "qd": sens[..., v : v + 3],
-                "qdd": rec["qacc"][..., :3], "u": rec["actuator_force"]}
+                f"simulation {bad} failed: {self.batch.error(bad) or 'MuJoCo warning'}")
 
 
-def check_ranges(q: np.ndarray, rng: np.ndarray) -> None:
-    """InputError if logged positions (B, n, 3) leave the joint ranges (3, 2)."""
-    lo, hi = q.min(axis=(0, 1)), q.max(axis=(0, 1))
-    for j in range(3):
-        if lo[j] < rng[j, 0] or hi[j] > rng[j, 1]:
-            raise InputError(
-                f"joint {JOINTS[j]} left its range {list(rng[j])} ([{lo[j]:.3f}, {hi[j]:.3f}]);"
-                " lower --fmax or raise --margin"
-            )
+def check_trajectories(log: dict[str, np.ndarray], ranges: np.ndarray, dt: float,
+                       first: int = 0) -> None:
+    """Unstable (row, sample, joint) when a log (B, n, 3) is non-finite or runs away;
+    InputError naming the trajectory (``first`` + row) and the time when it leaves the ranges."""
+    q, qd = log["q"], log["qd"]
+    width = ranges[:, 1] - ranges[:, 0]
+    center = ranges.mean(axis=1)
+    lo, hi = q.min(axis=1), q.max(axis=1)  # (B, 3); NaN propagates
+    vlo, vhi = qd.min(axis=1), qd.max(axis=1)
+    with np.errstate(invalid="ignore", over="ignore"):
+        sane = (np.abs(lo - center) <= _RUNAWAY * width) & (np.abs(hi - center) <= _RUNAWAY * width)
+        sane &= (np.abs(vlo) <= _RUNAWAY * 10 * width) & (np.abs(vhi) <= _RUNAWAY * 10 * width)
+        sane &= np.isfinite(log["qdd"].sum(axis=1)) & np.isfinite(log["u"].sum(axis=1))
+    if not np.all(sane):
+        row = int(np.argwhere(~sane)[0][0])
+        bad = ~(np.isfinite(log["q"][row]) & np.isfinite(log["qd"][row])
+                & np.isfinite(log["qdd"][row]) & np.isfinite(log["u"][row]))
+        with np.errstate(invalid="ignore"):
+            bad |= np.abs(q[row] - center) > _RUNAWAY * width
+            bad |= np.abs(qd[row]) > _RUNAWAY * 10 * width
+        k, j = (int(x) for x in np.argwhere(bad)[0]) if bad.any() else (0, 0)
+        what = "runaway state" if np.all(np.isfinite(q[row, k])) else "non-finite state"
+        raise Unstable(row, k, j, what)
+    out = (lo < ranges[:, 0]) | (hi > ranges[:, 1])
+    if np.any(out):
+        row, j = (int(x) for x in np.argwhere(out)[0])
+        k = int(np.argmax((q[row, :, j] < ranges[j, 0]) | (q[row, :, j] > ranges[j, 1])))
+        raise InputError(
+            f"trajectory {first + row}: joint {JOINTS[j]} left its range "
+            f"[{ranges[j, 0]:g}, {ranges[j, 1]:g}] at t = {k * dt:.4g} s (reached "
+            f"{q[row, k, j]:.4g}); lower --fmax, raise --margin or change the gains --kp, --kd")

@@ -54,7 +54,7 @@ def test_metadata_reproduces():
     ds = generate_dataset(GenerateConfig(samples=50, seed=3, overrides={"m2": 2.0}))
     meta = ds.meta
     assert meta["params"]["m2"] == pytest.approx(2.0)
-    assert "PD" in meta["controller"]
+    assert meta["controller"]["kind"].startswith("digital PD") and meta["controller"]["rate_hz"] == 500
     cfg = GenerateConfig(**meta["config"])
     assert cfg.overrides == ModelOverrides(m2=2.0)
     again = generate_dataset(cfg)

@@ -12,31 +12,40 @@
   The "turntable" body only carries the hinge; MuJoCo requires a moving body to have mass,
   so it has 1e-12 kg, below anything the tools can resolve.
 
-  Python reads m1, m2, g, damping, friction and armature from the compiled model: this file is
-  the single source of truth for them.
+  Python reads m1, m2, g, damping, friction, armature and the controller's gains from the
+  compiled model: this file is the single source of truth for them.
 
-  Actuators u1, u2, u3 are the joint forces. Each is an affine "general" actuator
-      u = ctrl - kp * q - kv * qd
-  so a PD controller with gravity compensation runs inside the physics step
-  (ctrl = kp q_des + kv qd_des + g_comp) and mujoco's batched rollouts need no Python in the
-  loop. With kp = kv = 0 (spinbot.model overrides) it is a plain force motor.
+  Actuators q1, q2, q3 (named after their joints) are plain joint-force motors, u = ctrl.
+  The tracking controller (spinbot.controller) is digital: once per control period it computes
+      u = kp (q_des - q) + kd (qd_des - qd) + [(m1 + m2) g, 0, 0]
+  from the sampled state and holds it (zero-order hold) until the next sample. Its gains are
+  the custom numerics "kp" and "kd" below [N/m, N m/rad, N/m] and [N s/m, N m s/rad, N s/m].
 
-  Timing: the physics timestep is the 2 ms logging period of the homework (500 Hz); the
-  logger records one sample per step. See README.md.
+  Timing: the physics timestep is the 2 ms control and logging period of the homework
+  (500 Hz). With the torque constant over the period the rigid body is not stiff, and one
+  RK4 step per period is converged (see README.md for the study).
 -->
 <mujoco model="spinbot">
   <compiler angle="radian" autolimits="true"/>
 
-  <!-- implicitfast integrates the PD's velocity feedback implicitly (stable at 2 ms). -->
-  <option timestep="0.002" integrator="implicitfast" gravity="0 0 -9.81"/>
+  <!-- RK4: one step per 2 ms control period integrates the rigid body under the held torque
+       to within 1e-10 m of a 10x finer run (README.md, "Convergence"). -->
+  <option timestep="0.002" integrator="RK4" gravity="0 0 -9.81"/>
+
+  <custom>
+    <!-- gains of the 500 Hz digital PD; stable and damped over the whole q3 range: at
+         q3 = 0.1 m, kd2 T / (m2 q3^2) = 0.93 < 1 (README.md, "Controller") -->
+    <numeric name="kp" data="1000 30 1000"/>
+    <numeric name="kd" data="100 7 77"/>
+  </custom>
 
   <default>
     <default class="spinbot">
-      <!-- solreffriction: Coulomb friction reaches its full value once |qd| > |qdd| * 0.002 s
+      <!-- solreffriction: Coulomb friction reaches its full value once |qd| > |qdd| * 0.004 s
            (MuJoCo regularizes dry friction near zero velocity; 0.004 s = 2 timesteps) -->
       <joint damping="0" frictionloss="0" armature="0" solreffriction="0.004 1"/>
       <geom contype="0" conaffinity="0" mass="0" group="1"/>
-      <general biastype="affine" ctrllimited="false"/>
+      <motor ctrllimited="false"/>
       <default class="visual_link">
         <geom type="capsule" size="0.02" rgba="0.55 0.6 0.65 1"/>
       </default>
@@ -74,10 +83,10 @@
   </worldbody>
 
   <actuator>
-    <!-- u = ctrl + biasprm[1] q + biasprm[2] qd; gains match spinbot.model.DEFAULT_GAINS -->
-    <general name="u1" class="spinbot" joint="q1" biasprm="0 -1000 -100"/>
-    <general name="u2" class="spinbot" joint="q2" biasprm="0 -200 -18"/>
-    <general name="u3" class="spinbot" joint="q3" biasprm="0 -1000 -77"/>
+    <!-- joint-force motors u = ctrl [N, N m, N], driven by the digital controller -->
+    <motor name="q1" class="spinbot" joint="q1"/>
+    <motor name="q2" class="spinbot" joint="q2"/>
+    <motor name="q3" class="spinbot" joint="q3"/>
   </actuator>
 
   <sensor>
@@ -87,9 +96,15 @@
     <jointvel name="q1_vel" joint="q1"/>
     <jointvel name="q2_vel" joint="q2"/>
     <jointvel name="q3_vel" joint="q3"/>
+    <!-- linear acceleration of E (world frame, + the gravity offset, as an accelerometer reads);
+         sensors are evaluated at the start of each step, so this is the acceleration at the
+         sample instant under the held torque: spinbot.simulator maps it to the joints' qdd -->
+    <framelinacc name="E_acc" objtype="site" objname="E"/>
   </sensor>
 
   <keyframe>
-    <key name="home" qpos="0 0 0.5" ctrl="24.525 0 500"/>
+    <!-- at rest with E 0.5 m from the axis; ctrl holds the pose: u1 = (m1 + m2) g carries the
+         weight (q2 and q3 need no force at rest) -->
+    <key name="home" qpos="0 0 0.5" ctrl="24.525 0 0"/>
   </keyframe>
 </mujoco>
