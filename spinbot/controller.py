@@ -75,7 +75,9 @@ class JointMargin:
       joint: joint name.
       inertia: (smallest, largest) inertia over the joint ranges [kg, kg m^2].
       kd_t_over_i: kd T / I at the smallest inertia (stability needs < 2; < 1 is well damped).
-      radius: largest |pole| of the discrete closed loop over the two inertias (< 1: stable).
+      radius: largest |pole| of the discrete closed loop at the smallest inertia (< 1: stable).
+      radius_slow: largest |pole| at the largest inertia (1 to round-off: the loop cannot
+        move the joint).
       zeta: smallest damping ratio of the equivalent continuous poles (ln z / T).
       damping_t_over_i: b T / I at the smallest inertia, the viscous damping's stiffness for
         the integrator (RK4 needs < 2.785).
@@ -85,6 +87,7 @@ class JointMargin:
     inertia: tuple[float, float]
     kd_t_over_i: float
     radius: float
+    radius_slow: float
     zeta: float
     damping_t_over_i: float
 
@@ -130,7 +133,7 @@ def loop_margins(model: mujoco.MjModel, params: SpinbotParams) -> list[JointMarg
         poles = [_poles(kp, kd, i, t) for i in (lo, hi)]
         out.append(JointMargin(
             joint=name, inertia=(float(lo), float(hi)), kd_t_over_i=float(kd * t / lo),
-            radius=float(max(np.abs(p).max() for p in poles)),
+            radius=float(np.abs(poles[0]).max()), radius_slow=float(np.abs(poles[1]).max()),
             zeta=float(min(_zeta(p, t) for p in poles)), damping_t_over_i=float(b * t / lo)))
     return out
 
@@ -147,9 +150,22 @@ def check_stable(model: mujoco.MjModel, params: SpinbotParams) -> list[JointMarg
                 f"{1 / params.timestep:g} Hz step (b T / I = {m.damping_t_over_i:.3g}, RK4 needs "
                 f"< {RK4_LIMIT}); lower --damping or raise --rate")
         if not m.radius < 1.0:
-            hint = "--kd" if m.joint != "q2" else "--kd, or raise --m2 or the --q3-range lower end"
+            t, lo = params.timestep, m.inertia[0]
+            a, b = params.kp[j] * t * t / lo, params.kd[j] * t / lo
+            extra = ", or raise --m2 or the --q3-range lower end" if m.joint == "q2" else ""
+            if b >= 2:
+                why, fix = f"kd T / I = {b:.3g}, it must stay below 2", f"lower --kd{extra}"
+            else:
+                why = f"kp T^2 / (2 I) = {a / 2:.3g} must stay below kd T / I = {b:.3g}"
+                fix = "lower --kp or raise --kd"
             raise InputError(
-                f"joint {m.joint}: the {1 / params.timestep:g} Hz digital PD is unstable at "
-                f"inertia {m.inertia[0]:.3g} (kd T / I = {m.kd_t_over_i:.3g}, it must stay "
-                f"below 2); lower {hint}, or raise --rate")
+                f"joint {m.joint}: the {1 / t:g} Hz digital PD is unstable at inertia {lo:.3g} "
+                f"({why}); {fix}, or raise --rate")
+        if not m.radius_slow < 1.0 - 1e-9:
+            which = {"q1": "--m1 or --m2", "q2": "--m2 or the --q3-range upper end",
+                     "q3": "--m2"}[m.joint]
+            raise InputError(
+                f"joint {m.joint}: at inertia {m.inertia[1]:.3g} the PD cannot move it (the "
+                f"closed loop's slowest pole is at |z| = {m.radius_slow:.12g}); lower {which}, "
+                "or raise --kp")
     return margins

@@ -60,3 +60,45 @@ def test_metadata_reproduces():
     again = generate_dataset(cfg)
     assert np.array_equal(again.signals, ds.signals)
     assert cfg.seed == 3
+
+
+def _flags():
+    """Every option a command line generated from the configs has."""
+    from robokit.cli import Parser
+    from robokit.config import add_options
+
+    p = Parser(prog="x")
+    add_options(p, GenerateConfig)
+    add_options(p, ModelOverrides)
+    return {s for a in p._actions for s in a.option_strings}
+
+
+@pytest.mark.parametrize("kw,msg", [
+    (dict(overrides=dict(damping=1e12)), "lower --damping"),
+    (dict(overrides=dict(g=1e300)), "lower --gravity"),
+    (dict(overrides=dict(m1=1e300)), "--m1"),
+    (dict(overrides=dict(q3_range=(0.1, 1e9))), "--q3-range upper end"),
+    (dict(fmax=1e6), "Nyquist"),
+    (dict(fmax=100.0), "left its range"),
+    (dict(overrides=dict(m2=0.3)), "unstable at inertia"),
+    (dict(overrides=dict(kp=(1e9, 1e9, 1e9))), "lower --kp"),
+    (dict(overrides=dict(rate=50)), "50 Hz digital PD is unstable"),
+    (dict(samples=10**11), "GiB"),
+])
+def test_configurations_that_cannot_work_are_refused(kw, msg):
+    kw = {"samples": 500, **kw}
+    with pytest.raises(InputError, match=msg) as exc:
+        generate_dataset(GenerateConfig(**kw))
+    text = str(exc.value)
+    assert "\n" not in text
+    import re
+
+    named = set(re.findall(r"--[a-z0-9-]+", text))
+    assert named <= _flags(), named - _flags()  # advice names only options that exist
+
+
+def test_configurations_near_the_limits_work():
+    for ov in (dict(end_effector="racket"), dict(friction=(1.0, 0.5, 1.0)), dict(m2=1.0),
+               dict(rate=1000)):
+        ds = generate_dataset(GenerateConfig(samples=300, overrides=ov))
+        assert np.all(np.isfinite(ds.signals))
