@@ -114,3 +114,54 @@ def run(samples: int = 5000, trajectories: int = 200, threads: int = 0, repeats:
         "generate_over_loop": gen_rate / loop_rate,
         "old_physics_rollout_samples_per_s": old_rate,
     }
+
+
+def consistency(ds) -> np.ndarray:
+    """RMS of (central differences of the logged q - logged qdd) / RMS of qdd, per joint."""
+    dt = float(ds.meta.get("log_dt", 0.002))
+    num, den = np.zeros(3), np.zeros(3)
+    for tr in ds.trajectories():
+        s = ds.traj == tr
+        q, a = ds.q[s], ds.qdd[s][1:-1]
+        cd = (q[2:] - 2 * q[1:-1] + q[:-2]) / dt**2
+        num += np.sum((cd - a) ** 2, axis=0)
+        den += np.sum(a**2, axis=0)
+    return np.sqrt(num / den)
+
+
+def convergence(samples: int = 5000, trajectories: int = 4, seed: int = 2,
+                substeps: tuple[int, ...] = (1, 2, 5), finer: int = 10) -> list[dict]:
+    """The convergence study of models/spinbot/README.md: for each number of RK4 steps per
+    control period, the largest difference of the logged q from a ``finer`` times finer run,
+    the consistency of the log (:func:`consistency`), the rigid model identified from the
+    positions alone (Savitzky-Golay) and the generation time."""
+    from spinbot import identify
+    from spinbot.generation import generate_dataset
+
+    rows = []
+    base = dict(samples=samples, trajectories=trajectories, seed=seed)
+    for s in substeps:
+        t0 = time.perf_counter()
+        ds = generate_dataset(GenerateConfig(**base, substeps=s))
+        seconds = time.perf_counter() - t0
+        ref = generate_dataset(GenerateConfig(**base, substeps=s * finer))
+        pos = identify.fit(generate_dataset(GenerateConfig(**base, substeps=s,
+                                                           differentiate="savgol")), "rigid")
+        rows.append({
+            "substeps": s, "reference_substeps": s * finer,
+            "max_abs_dq": np.abs(ds.q - ref.q).max(axis=0).tolist(),
+            "central_difference_rms": consistency(ds).tolist(),
+            "savgol_fit": {"m1": pos.m1, "m2": pos.m2, "g": pos.g},
+            "savgol_rel_error": [pos.m1 / 1.0 - 1, pos.m2 / 1.5 - 1, pos.g / 9.81 - 1],
+            "seconds": seconds,
+        })
+    return rows
+
+
+if __name__ == "__main__":  # python -m spinbot.bench: the README's convergence table
+    for r in convergence():
+        dq = ", ".join(f"{v:.1e}" for v in r["max_abs_dq"])
+        cd = ", ".join(f"{v:.2%}" for v in r["central_difference_rms"])
+        er = ", ".join(f"{v:+.2%}" for v in r["savgol_rel_error"])
+        print(f"| {r['substeps']} | {r['reference_substeps']} | {dq} | {cd} | {er} | "
+              f"{r['seconds']:.2f} s |")

@@ -1,5 +1,6 @@
-"""Every scene in models/ compiles, steps a second under random controls without a MuJoCo
-warning, and names every body, joint, actuator, site and camera (menagerie conventions)."""
+"""Every model folder under models/ follows MuJoCo Menagerie's layout; every scene compiles,
+holds its keyframe, steps a second under random controls without a MuJoCo warning, and names
+every object of the kinds dm_control's suite names (menagerie conventions)."""
 
 from pathlib import Path
 
@@ -7,15 +8,46 @@ import mujoco
 import numpy as np
 import pytest
 
+from spinbot.effectors import EFFECTORS
 from spinbot.model import build_model
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
+FOLDERS = sorted(p for p in MODELS.iterdir() if p.is_dir())
 SCENES = sorted(MODELS.glob("*/scene*.xml"))
+#: what menagerie ships with every model
+LAYOUT = ("README.md", "CHANGELOG.md", "LICENSE", "scene.xml")
+#: folders whose menagerie files come from another branch of this session (the thrower's
+#: CHANGELOG and LICENSE are its helper's); remove once merged
+PENDING = {"thrower"}
+#: object kinds that must carry names: (mjtObj, count attribute)
+KINDS = (("BODY", "nbody"), ("JOINT", "njnt"), ("GEOM", "ngeom"), ("SITE", "nsite"),
+         ("CAMERA", "ncam"), ("LIGHT", "nlight"), ("ACTUATOR", "nu"), ("SENSOR", "nsensor"),
+         ("TENDON", "ntendon"), ("EQUALITY", "neq"), ("MATERIAL", "nmat"),
+         ("TEXTURE", "ntex"), ("MESH", "nmesh"), ("KEY", "nkey"), ("NUMERIC", "nnumeric"))
+
+
+@pytest.mark.parametrize("folder", FOLDERS, ids=lambda p: p.name)
+def test_model_folder_layout(folder):
+    missing = [f for f in LAYOUT if not (folder / f).is_file()]
+    if missing and folder.name in PENDING:
+        pytest.xfail(f"{folder.name}: {', '.join(missing)} come from its own branch")
+    assert not missing, f"models/{folder.name} lacks {', '.join(missing)}"
+    own = folder / f"{folder.name}.xml"
+    assert own.is_file(), f"models/{folder.name} has no {own.name}"
+    scene = (folder / "scene.xml").read_text()
+    assert f'file="{own.name}"' in scene, "scene.xml includes the model of its folder"
+    readme = (folder / "README.md").read_text()
+    for xml in folder.glob("*.xml"):
+        assert xml.name in readme, f"README.md of {folder.name} does not describe {xml.name}"
+
+
+def test_every_effector_has_its_folder():
+    assert {p.name for p in FOLDERS} >= set(EFFECTORS)
 
 
 def _models():
     out = [(p.parent.name + "/" + p.name, mujoco.MjModel.from_xml_path(str(p))) for p in SCENES]
-    for eff in ("gripper", "racket"):
+    for eff in EFFECTORS:
         out.append((f"spinbot+{eff}", build_model(end_effector=eff)))
     return out
 
@@ -42,11 +74,21 @@ def test_scene_steps_one_second_without_warnings(name, model):
     assert np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
 
 
+def test_keyframe_holds_its_pose():
+    """The Spinbot's home keyframe is an equilibrium: its ctrl carries the weight."""
+    model = mujoco.MjModel.from_xml_path(str(MODELS / "spinbot" / "scene.xml"))
+    d = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, d, 0)
+    q0 = d.qpos.copy()
+    for _ in range(int(round(1.0 / model.opt.timestep))):
+        mujoco.mj_step(model, d)
+    assert np.abs(d.qpos - q0).max() < 1e-6, d.qpos - q0
+
+
 @pytest.mark.parametrize("name,model", _models(), ids=lambda x: x if isinstance(x, str) else "")
 def test_every_element_named(name, model):
-    for kind, n in (("body", model.nbody), ("joint", model.njnt), ("actuator", model.nu),
-                    ("site", model.nsite), ("camera", model.ncam)):
-        start = 1 if kind == "body" else 0  # the world body
-        for i in range(start, n):
-            obj = getattr(model, kind)(i)
-            assert obj.name, f"{name}: unnamed {kind} {i}"
+    for kind, count in KINDS:
+        obj = getattr(mujoco.mjtObj, f"mjOBJ_{kind}")
+        start = 1 if kind == "BODY" else 0  # the world body
+        for i in range(start, getattr(model, count)):
+            assert mujoco.mj_id2name(model, obj, i), f"{name}: unnamed {kind.lower()} {i}"

@@ -41,7 +41,7 @@
 
   <default>
     <default class="spinbot">
-      <!-- solreffriction: Coulomb friction reaches its full value once |qd| > |qdd| * 0.004 s
+      <!-- solreffriction: Coulomb friction reaches its full value once |qd| > |qdd| * 0.002 s
            (MuJoCo regularizes dry friction near zero velocity; 0.004 s = 2 timesteps) -->
       <joint damping="0" frictionloss="0" armature="0" solreffriction="0.004 1"/>
       <geom contype="0" conaffinity="0" mass="0" group="1"/>
