@@ -1,5 +1,8 @@
 """End effectors mounted at E, and what identification makes of them."""
 
+import subprocess
+import sys
+
 import pytest
 
 from robokit.errors import InputError
@@ -7,7 +10,6 @@ from spinbot import identify
 from spinbot.effectors import available
 from spinbot.generation import GenerateConfig, generate_dataset
 from spinbot.model import build_model, read_params
-from tests.conftest import run_cli
 
 
 def test_effectors_available_and_mounted():
@@ -44,9 +46,18 @@ def test_racket_inertia_breaks_point_mass_and_rotor_term_absorbs_it():
     assert support["rotor"]
 
 
-def test_cli_end_effector(tmp_path):
-    out = tmp_path / "r.npz"
-    run_cli("spinbot", "generate", "--out", str(out), "--samples", "300", "--end-effector",
-            "racket", check=True)
-    r = run_cli("spinbot", "generate", "--out", str(tmp_path / "x.npz"), "--end-effector", "hat")
+@pytest.fixture
+def spinbot_cli(tmp_path):
+    """Run ``python -m spinbot ARGS`` in a temporary folder."""
+    def run(*args):
+        return subprocess.run([sys.executable, "-m", "spinbot", *args], cwd=tmp_path,
+                              capture_output=True, text=True, timeout=600)
+    return run
+
+
+def test_cli_end_effector(spinbot_cli, tmp_path):
+    r = spinbot_cli("generate", "--out", "r.npz", "--samples", "300", "--end-effector", "racket")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "r.npz").is_file()
+    r = spinbot_cli("generate", "--out", "x.npz", "--end-effector", "hat")
     assert r.returncode == 2 and "choose one of" in r.stderr
