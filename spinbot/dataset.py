@@ -290,12 +290,16 @@ def read(path: str | os.PathLike, *, min_samples: int = MIN_SAMPLES) -> Dataset:
         raise
     except (ValueError, KeyError, OSError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
         raise InputError(f"{path}: cannot read {fmt} dataset: {_first_line(exc)}") from exc
-    sig = ds.signals
+    sig, names = ds.signals, SIGNALS
+    if ds.has_desired:
+        sig, names = np.concatenate([sig, ds.desired], axis=1), SIGNALS + DESIRED
     if not np.all(np.isfinite(sig)):
         bad = np.argwhere(~np.isfinite(sig))[0]
         raise InputError(
-            f"{path}: non-finite value in signal {SIGNALS[bad[1]]} at sample {bad[0]}"
+            f"{path}: non-finite value in signal {names[bad[1]]} at sample {bad[0]}"
         )
+    if not np.all(np.isfinite(ds.t)):
+        raise InputError(f"{path}: non-finite time at sample {int(np.argmax(~np.isfinite(ds.t)))}")
     if len(ds) < min_samples:
         raise InputError(f"{path}: {len(ds)} samples, at least {min_samples} are needed")
     return ds

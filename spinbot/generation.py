@@ -251,6 +251,55 @@ def generate_dataset(config: GenerateConfig) -> Dataset:
     return Dataset.concatenate(chunks)
 
 
+def replay(ds: Dataset, overrides: ModelOverrides | dict | None = None, threads: int = 0,
+           substeps: int = 1) -> Dataset:
+    """Simulate the dataset's desired trajectory on a (possibly different) model.
+
+    Each trajectory of ``ds`` starts from its first logged state and tracks its recorded
+    ``q_des``, ``qd_des`` under the digital controller of the model built with ``overrides``
+    (``None``: the Spinbot as shipped). Returns the noise-free log, sample for sample aligned
+    with ``ds`` (same ``t`` and ``traj``). This is the simulation the instrumental-variable
+    identification needs: the regressors of the identified model driven by the same reference.
+    """
+    if not ds.has_desired:
+        raise InputError("the dataset has no desired trajectory (q_des, qd_des) to replay; "
+                         "datasets from spinbot generate record it")
+    model = build_model(ModelOverrides.coerce(overrides), scene=False)
+    params = read_params(model)
+    from spinbot.controller import check_stable
+
+    check_stable(model, params)
+    out = {k: np.empty_like(ds.q) for k in ("q", "qd", "qdd", "u")}
+    trajs = ds.trajectories()
+    rows = {int(tr): np.flatnonzero(ds.traj == tr) for tr in trajs}
+    by_len: dict[int, list[int]] = {}
+    for tr, idx in rows.items():
+        by_len.setdefault(len(idx), []).append(tr)
+    full_range = joint_ranges(model)
+    for n, group in sorted(by_len.items()):
+        idx = np.stack([rows[tr] for tr in group])  # (B, n) rows of the dataset
+        sim = Simulator(model, nsim=len(group), threads=threads, substeps=substeps)
+        sim.reset(ds.q[idx[:, 0]], ds.qd[idx[:, 0]])
+        try:
+            log = sim.run(ds.q_des[idx], ds.qd_des[idx])
+            check_trajectories(log, full_range, params.timestep)
+        except Unstable as exc:
+            raise InputError(f"replaying trajectory {group[exc.row]}: the simulation is unstable "
+                             f"at sample {exc.sample} ({exc.what}); the model parameters are "
+                             "far from the data's") from None
+        for k in out:
+            out[k][idx] = log[k]
+    meta = dict(ds.meta, replay=metadata_model(params, sim.controller, substeps))
+    return Dataset(t=ds.t.copy(), traj=ds.traj.copy(), meta=meta, q_des=ds.q_des.copy(),
+                   qd_des=ds.qd_des.copy(), **out)
+
+
+def metadata_model(params, controller, substeps: int) -> dict:
+    """The model, controller and integrator a log was simulated with."""
+    return {"params": params.as_dict(), "controller": controller.describe(),
+            "integrator": f"RK4, {substeps} step(s) per control period"}
+
+
 def _subset(exc: Excitation, ids: np.ndarray) -> Excitation:
     return dataclasses.replace(exc, amp=exc.amp[ids], freq=exc.freq[ids], phase=exc.phase[ids])
 

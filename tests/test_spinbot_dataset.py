@@ -112,3 +112,17 @@ def test_bad_npz(tmp_path, change, msg):
     p = _npz(tmp_path / "bad.npz", **change)
     with pytest.raises(InputError, match=msg):
         dataset.read(p)
+
+
+def test_csv_with_list_metadata_or_fractional_index_is_refused(tmp_path):
+    ds = generate_dataset(GenerateConfig(samples=20))
+    p = dataset.write(tmp_path / "d.csv", ds)
+    lines = p.read_text().splitlines()
+    (tmp_path / "list.csv").write_text("\n".join(["# meta: [1, 2]"] + lines[1:]) + "\n")
+    with pytest.raises(InputError, match="JSON object"):
+        dataset.read(tmp_path / "list.csv")
+    row = lines[2].split(",")
+    row[1] = "0.5"
+    (tmp_path / "frac.csv").write_text("\n".join(lines[:2] + [",".join(row)] + lines[3:]) + "\n")
+    with pytest.raises(InputError, match="whole numbers"):
+        dataset.read(tmp_path / "frac.csv")

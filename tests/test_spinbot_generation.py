@@ -1,5 +1,7 @@
 """spinbot.generation: configuration, determinism, chunking, metadata."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -102,3 +104,19 @@ def test_configurations_near_the_limits_work():
                dict(rate=1000)):
         ds = generate_dataset(GenerateConfig(samples=300, overrides=ov))
         assert np.all(np.isfinite(ds.signals))
+
+
+def test_replay_reproduces_the_dataset_and_follows_other_models():
+    from spinbot.generation import replay
+
+    ds = generate_dataset(GenerateConfig(samples=400, trajectories=3, seed=8))
+    again = replay(ds)
+    np.testing.assert_allclose(again.signals, ds.signals, rtol=0, atol=1e-12)
+    heavier = replay(ds, {"m2": 2.0})
+    assert np.abs(heavier.q - ds.q).max() > 1e-3  # a different model moves differently
+    np.testing.assert_array_equal(heavier.q_des, ds.q_des)
+    part = ds.select(ds.traj != 1)  # trajectories of any subset, aligned sample for sample
+    np.testing.assert_allclose(replay(part).signals, part.signals, rtol=0, atol=1e-12)
+    bare = dataclasses.replace(ds, q_des=None, qd_des=None)
+    with pytest.raises(InputError, match="no desired trajectory"):
+        replay(bare)
