@@ -1,5 +1,7 @@
+"""``python -m gridworld``: the same as the ``gridworld`` command."""
+
 import sys
 
-from gridworld.cli import main
+from robolearn.launch import launch
 
-sys.exit(main())
+sys.exit(launch("gridworld.cli", "gridworld"))

@@ -1,14 +1,26 @@
-"""Command-line glue shared by the three tools.
+"""Command-line glue shared by the three tools: the parser class and the entry-point wrapper.
 
-Every command exits with status 2 and one line on stderr for bad input (no traceback);
-argparse already does that for malformed arguments.
+Exit statuses (the README lists them):
+
+* 0 — success.
+* 2 — something the user can fix: a bad argument or value, an unreadable input, an output
+  location that cannot be written, a full disk, work too big for the machine. One line on
+  stderr, ``PROG: error: ...``, no traceback.
+* 1 — an internal error (a bug): one line naming the exception; set ``ROBOKIT_DEBUG=1`` to see
+  the traceback.
+* 130 — interrupted (Ctrl-C); 143 — terminated (SIGTERM). Partial outputs are removed.
+* 141 — the reader of the output went away (a closed pipe, e.g. ``| head -1``): quietly.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import re
+import signal
 import sys
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -17,11 +29,20 @@ from robokit.errors import RobokitError
 
 #: a number or a comma-separated list of numbers, possibly negative ("-1,0,2e3"): a value, not
 #: an option, so ``--theta -1,0,0`` works
-_NEGATIVE = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?(,\s*-?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?)*$")
+_NUM = r"(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?"
+_NEGATIVE = re.compile(rf"^-{_NUM}(,\s*-?{_NUM})*$")
+
+EXIT_OK, EXIT_INTERNAL, EXIT_USER, EXIT_PIPE = 0, 1, 2, 141
+EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143
+
+
+class Terminated(BaseException):
+    """Raised in the main thread on SIGTERM, so cleanup runs as for Ctrl-C."""
 
 
 class Parser(argparse.ArgumentParser):
-    """ArgumentParser for the project's commands: negative numbers and lists are values."""
+    """ArgumentParser for the project's commands: negative numbers and lists are values, and a
+    malformed argument is one line (``PROG: error: ...; see --help``), exit status 2."""
 
     def __init__(self, *args, **kwargs):
         kwargs.setdefault("formatter_class", argparse.RawDescriptionHelpFormatter)
@@ -29,21 +50,101 @@ class Parser(argparse.ArgumentParser):
         self._negative_number_matcher = _NEGATIVE
         self._has_negative_number_optionals = []
 
+    def error(self, message: str):
+        message = " ".join(str(message).split())
+        self.exit(EXIT_USER, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
-def run(main: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None, prog: str) -> int:
-    """The entry point's wrapper: configure headless GL, then run ``main`` and turn project
-    errors into one line on stderr with exit status 2."""
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
+def _mujoco_warning(message) -> None:
+    """MuJoCo's warnings (unstable simulation, ...) go nowhere: the code detects instability
+    from the warning counters, and the default handler would print and append to a
+    MUJOCO_LOG.TXT in the current folder."""
+    if os.environ.get("ROBOKIT_DEBUG"):
+        print(f"mujoco: {message}", file=sys.stderr)
+
+
+def quiet_mujoco() -> None:
+    """Route MuJoCo's warnings away from the terminal and the current folder."""
+    import mujoco
+
+    mujoco.set_mju_user_warning(_mujoco_warning)
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def run(main: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None, prog: str,
+        *, uses_mujoco: bool = True) -> int:
+    """The entry point's wrapper: configure the process (headless GL, warnings, signals), run
+    ``main`` and turn every failure into an exit status and at most one line on stderr."""
     from robokit import gl
+    from robokit.atomic import describe_os_error
 
     gl.setup()
+    warnings.simplefilter("ignore")  # third-party warning text never reaches the terminal
+    os.environ.setdefault("PYTHONWARNINGS", "ignore")  # also in worker processes
+    previous = None
+    with contextlib.suppress(ValueError):  # not the main thread (tests calling main())
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
+        if uses_mujoco:
+            quiet_mujoco()
         return main(argv)
     except RobokitError as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
-        return 2
+        _say(f"{prog}: error: {_one_line(exc)}")
+        return EXIT_USER
+    except BrokenPipeError:
+        _close_quietly()
+        return EXIT_PIPE
+    except MemoryError:
+        _say(f"{prog}: error: out of memory; ask for less work (fewer samples, a smaller map)")
+        return EXIT_USER
+    except OSError as exc:
+        _say(f"{prog}: error: {describe_os_error(exc)}")
+        return EXIT_USER
     except KeyboardInterrupt:
-        print(f"{prog}: interrupted", file=sys.stderr)
-        return 130
+        _say(f"{prog}: interrupted")
+        return EXIT_INTERRUPTED
+    except Terminated:
+        _say(f"{prog}: terminated")
+        return EXIT_TERMINATED
+    except Exception as exc:  # noqa: BLE001 - the last resort: one line, not a traceback
+        if os.environ.get("ROBOKIT_DEBUG"):
+            raise
+        _say(f"{prog}: internal error: {type(exc).__name__}: {_one_line(exc)} (set "
+             "ROBOKIT_DEBUG=1 for the traceback; please report it)")
+        return EXIT_INTERNAL
+    finally:
+        if previous is not None:
+            with contextlib.suppress(ValueError):
+                signal.signal(signal.SIGTERM, previous)
+        _flush_quietly()
+
+
+def _say(line: str) -> None:
+    with contextlib.suppress(OSError, ValueError):
+        print(line, file=sys.stderr, flush=True)
+
+
+def _flush_quietly() -> None:
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        _close_quietly()
+    except (OSError, ValueError):
+        pass
+
+
+def _close_quietly() -> None:
+    """After a closed pipe: point stdout at /dev/null so the interpreter's final flush is quiet."""
+    with contextlib.suppress(OSError, ValueError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
 
 
 def progress_enabled(flag: bool | None = None) -> bool:
@@ -57,7 +158,8 @@ def add_video_args(p: argparse.ArgumentParser, stride: int, stride_help: str) ->
     """--out, --width, --height, --stride, --no-text for the render commands."""
     p.add_argument("--out", type=Path, required=True,
                    help="video file: .mp4 (H.264) or .gif")
-    p.add_argument("--width", type=int, default=640, help="pixels, a multiple of 16")
-    p.add_argument("--height", type=int, default=480, help="pixels, a multiple of 16")
-    p.add_argument("--stride", type=int, default=stride, help=stride_help)
+    p.add_argument("--width", type=int, default=640, help="pixels, a multiple of 16 (default: 640)")
+    p.add_argument("--height", type=int, default=480,
+                   help="pixels, a multiple of 16 (default: 480)")
+    p.add_argument("--stride", type=int, default=stride, help=f"{stride_help} (default: {stride})")
     p.add_argument("--no-text", action="store_true", help="no text overlay")

@@ -1,5 +1,7 @@
+"""``python -m spinbot``: the same as the ``spinbot`` command."""
+
 import sys
 
-from spinbot.cli import main
+from robolearn.launch import launch
 
-sys.exit(main())
+sys.exit(launch("spinbot.cli", "spinbot"))

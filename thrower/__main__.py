@@ -1,5 +1,7 @@
+"""``python -m thrower``: the same as the ``thrower`` command."""
+
 import sys
 
-from thrower.cli import main
+from robolearn.launch import launch
 
-sys.exit(main())
+sys.exit(launch("thrower.cli", "thrower"))

@@ -1,0 +1,33 @@
+"""What produced a result: package versions, the machine, the command line."""
+
+from __future__ import annotations
+
+import importlib.metadata as im
+import os
+import platform
+import sys
+
+PACKAGES = ("hw5-robot-learning", "mujoco", "dm-control", "numpy", "scipy", "matplotlib", "cma",
+            "ray", "pyarrow", "gymnasium")
+
+
+def versions(packages=PACKAGES) -> dict[str, str | None]:
+    """Installed versions of the project and its main dependencies (None: not installed)."""
+    out: dict[str, str | None] = {"python": platform.python_version()}
+    for pkg in packages:
+        try:
+            out[pkg] = im.version(pkg)
+        except im.PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+def machine() -> dict:
+    """The machine a result was computed on."""
+    return {"platform": platform.platform(), "processor": platform.machine(),
+            "cpus": os.cpu_count(), "mujoco_gl": os.environ.get("MUJOCO_GL")}
+
+
+def command() -> list[str]:
+    """The command line of this process (program name and arguments)."""
+    return [os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else "python", *sys.argv[1:]]
