@@ -2,6 +2,12 @@
 
 import sys
 
-from robolearn.launch import launch
+from robokit.cli import launch
 
-sys.exit(launch("gridworld.cli", "gridworld"))
+
+def _load():
+    from gridworld.cli import main
+    return main
+
+
+sys.exit(launch(_load, "gridworld"))

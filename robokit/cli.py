@@ -126,6 +126,19 @@ def run(main: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None,
         _flush_quietly()
 
 
+def launch(load: Callable[[], Callable[[], int]], prog: str) -> int:
+    """Run a command whose module is imported by ``load()`` (which returns its ``main``).
+
+    Ctrl-C while the modules load ends the command with one line and status 130 instead of
+    a traceback; everything after that is handled by :func:`run`."""
+    try:
+        main = load()
+    except KeyboardInterrupt:
+        _say(f"{prog}: interrupted")
+        return EXIT_INTERRUPTED
+    return main()
+
+
 def _say(line: str) -> None:
     with contextlib.suppress(OSError, ValueError):
         print(line, file=sys.stderr, flush=True)

@@ -1,36 +1,44 @@
-"""Console-script entry points: import the command's module, then run it.
-
-Ctrl-C while the modules load (the first moments of a command) ends the command with one line
-and exit status 130 instead of a traceback; everything after that is handled by
-``robokit.cli.run``.
-"""
+"""Console-script entry points (see ``robokit.cli.launch``): Ctrl-C while the modules load
+is one line and exit status 130, not a traceback."""
 
 from __future__ import annotations
 
-import importlib
 import sys
 
+from robokit.cli import launch
 
-def launch(module: str, prog: str) -> int:
-    try:
-        main = importlib.import_module(module).main
-    except KeyboardInterrupt:
-        print(f"{prog}: interrupted", file=sys.stderr)
-        return 130
-    return main()
+
+def _spinbot():
+    from spinbot.cli import main
+    return main
+
+
+def _gridworld():
+    from gridworld.cli import main
+    return main
+
+
+def _thrower():
+    from thrower.cli import main
+    return main
+
+
+def _robolearn():
+    from robolearn.cli import main
+    return main
 
 
 def spinbot() -> None:
-    sys.exit(launch("spinbot.cli", "spinbot"))
+    sys.exit(launch(_spinbot, "spinbot"))
 
 
 def gridworld() -> None:
-    sys.exit(launch("gridworld.cli", "gridworld"))
+    sys.exit(launch(_gridworld, "gridworld"))
 
 
 def thrower() -> None:
-    sys.exit(launch("thrower.cli", "thrower"))
+    sys.exit(launch(_thrower, "thrower"))
 
 
 def robolearn() -> None:
-    sys.exit(launch("robolearn.cli", "robolearn"))
+    sys.exit(launch(_robolearn, "robolearn"))

@@ -2,6 +2,12 @@
 
 import sys
 
-from robolearn.launch import launch
+from robokit.cli import launch
 
-sys.exit(launch("spinbot.cli", "spinbot"))
+
+def _load():
+    from spinbot.cli import main
+    return main
+
+
+sys.exit(launch(_load, "spinbot"))

@@ -2,6 +2,12 @@
 
 import sys
 
-from robolearn.launch import launch
+from robokit.cli import launch
 
-sys.exit(launch("thrower.cli", "thrower"))
+
+def _load():
+    from thrower.cli import main
+    return main
+
+
+sys.exit(launch(_load, "thrower"))

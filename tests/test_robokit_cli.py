@@ -1,0 +1,152 @@
+"""robokit.cli: the error contract every command shares (statuses, one line, cleanup)."""
+
+import errno
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+from robokit.cli import EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_PIPE, EXIT_USER, Parser, run
+from robokit.errors import InputError
+
+
+def call(fn, capsys):
+    status = run(lambda argv: fn(), None, "tool", uses_mujoco=False)
+    err = capsys.readouterr().err
+    return status, err.strip().splitlines()
+
+
+@pytest.mark.parametrize("exc, status, text", [
+    (InputError("bad value\n  really"), EXIT_USER, "tool: error: bad value really"),
+    (OSError(errno.ENOSPC, "No space left on device", "out.npz"), EXIT_USER,
+     "tool: error: out.npz: no space left on device"),
+    (PermissionError(errno.EACCES, "Permission denied", "in.txt"), EXIT_USER,
+     "tool: error: in.txt: permission denied"),
+    (MemoryError(), EXIT_USER, "tool: error: out of memory"),
+    (KeyboardInterrupt(), EXIT_INTERRUPTED, "tool: interrupted"),
+    (ZeroDivisionError("division by zero"), EXIT_INTERNAL,
+     "tool: internal error: ZeroDivisionError: division by zero"),
+])
+def test_every_failure_is_one_line_with_its_status(capsys, monkeypatch, exc, status, text):
+    monkeypatch.delenv("ROBOKIT_DEBUG", raising=False)
+
+    def fail():
+        raise exc
+
+    got, lines = call(fail, capsys)
+    assert got == status
+    assert len(lines) == 1 and lines[0].startswith(text), lines
+
+
+def test_parser_errors_are_one_line(capsys):
+    p = Parser(prog="tool")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    s = sub.add_parser("go")
+    s.add_argument("--n", type=int, required=True)
+    with pytest.raises(SystemExit) as e:
+        p.parse_args(["go", "--n", "x"])
+    assert e.value.code == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("tool go: error: argument --n")
+
+
+SCRIPT = textwrap.dedent("""
+    import sys, time
+    from robokit.atomic import atomic_open
+    from robokit.cli import run
+
+    def main(argv):
+        if argv[0] == "pipe":
+            for i in range(100000):
+                print("line", i)
+            return 0
+        with atomic_open(argv[1]) as fh:
+            fh.write("partial")
+            print("writing", flush=True)
+            time.sleep(30)
+        return 0
+
+    sys.exit(run(main, sys.argv[1:], "tool", uses_mujoco=False))
+""")
+
+
+def test_closed_pipe_ends_quietly(tmp_path):
+    (tmp_path / "t.py").write_text(SCRIPT)
+    r = subprocess.run(f"{sys.executable} t.py pipe | head -1", shell=True, cwd=tmp_path,
+                       capture_output=True, text=True, timeout=60)
+    assert r.stdout == "line 0\n" and r.stderr == ""
+    proc = subprocess.Popen([sys.executable, "t.py", "pipe"], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.read(10)
+    proc.stdout.close()
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == EXIT_PIPE and err == b""
+
+
+@pytest.mark.parametrize("sig, status, word", [(signal.SIGTERM, 143, "terminated"),
+                                               (signal.SIGINT, 130, "interrupted")])
+def test_signals_remove_partial_files(tmp_path, sig, status, word):
+    (tmp_path / "t.py").write_text(SCRIPT)
+    proc = subprocess.Popen([sys.executable, "t.py", "file", "out.csv"], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stdout.readline() == "writing\n"
+    assert any(p.name.startswith(".out.csv.") for p in tmp_path.iterdir())
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == status
+    assert err.strip() == f"tool: {word}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.py"]
+
+
+def test_full_stdout_is_one_line(tmp_path):
+    (tmp_path / "t.py").write_text(SCRIPT)
+    with open("/dev/full", "w") as full:
+        r = subprocess.run([sys.executable, "t.py", "pipe"], cwd=tmp_path, stdout=full,
+                           stderr=subprocess.PIPE, text=True, timeout=60)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == EXIT_USER and len(lines) == 1
+    assert "no space left on device" in lines[0]
+
+
+def test_mujoco_warnings_stay_off_the_terminal_and_the_folder(tmp_path):
+    code = textwrap.dedent("""
+        import sys
+        import mujoco
+        from robokit.cli import run
+
+        XML = '<mujoco><worldbody><body><freejoint/><geom size="1"/></body></worldbody></mujoco>'
+
+        def main(argv):
+            m = mujoco.MjModel.from_xml_string(XML)
+            d = mujoco.MjData(m)
+            d.qvel[:] = float("nan")
+            mujoco.mj_step(m, d)
+            print("warnings", int(d.warning[mujoco.mjtWarning.mjWARN_BADQVEL].number))
+            return 0
+
+        sys.exit(run(main, [], "tool"))
+    """)
+    r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "warnings 1" and r.stderr == ""
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_startup_interrupt_is_one_line():
+    env = dict(os.environ)
+    code = ("import os, signal, sys, time\n"
+            "from robokit.cli import launch\n"
+            "def load():\n"
+            "    os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C while the modules load\n"
+            "    time.sleep(5)\n"
+            "sys.exit(launch(load, 'spinbot'))")
+    t0 = time.time()
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                       timeout=60)
+    assert time.time() - t0 < 30
+    assert r.returncode == EXIT_INTERRUPTED and r.stderr.strip() == "spinbot: interrupted"
