@@ -174,7 +174,9 @@ def _identify(a) -> int:
         train, test = identify.split_holdout(ds)
     f = identify.fit(ds, terms, coulomb_deadband=a.deadband)
     fit_train = f if train is ds else identify.fit(train, terms, coulomb_deadband=a.deadband)
-    f.test_rmse = identify.evaluate(fit_train, test)
+    import dataclasses
+
+    f = dataclasses.replace(f, test_rmse=identify.evaluate(fit_train, test))
     result = f.to_dict()
     result["path"] = str(a.path)
     result["test"] = str(a.test) if a.test else "held-out: " + (

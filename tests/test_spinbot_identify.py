@@ -91,3 +91,108 @@ def test_holdout_is_a_whole_trajectory():
     one = generate_dataset(GenerateConfig(samples=100))
     tr, te = identify.split_holdout(one)
     assert tr.t.max() < te.t.min()
+
+
+def test_each_term_columns_match_its_equation():
+    rng = np.random.default_rng(1)
+    q, qd, qdd = rng.normal(size=(3, 5, 3))
+    phi = identify.features(q, qd, qdd, identify.MODELS["full"])
+    names = identify.param_names(identify.MODELS["full"])
+    assert phi.shape == (5, 3, len(names))
+    col = {n: phi[:, :, k] for k, n in enumerate(names)}
+    for j in range(3):
+        np.testing.assert_array_equal(col[f"b{j + 1}"][:, j], qd[:, j])
+        np.testing.assert_array_equal(col[f"F{j + 1}"][:, j], np.sign(qd[:, j]))
+        others = [k for k in range(3) if k != j]
+        assert not np.any(col[f"b{j + 1}"][:, others]) and not np.any(col[f"F{j + 1}"][:, others])
+    np.testing.assert_array_equal(col["I2"], np.column_stack([0 * q[:, 0], qdd[:, 1], 0 * q[:, 0]]))
+    np.testing.assert_array_equal(col["c2"], np.tile([0.0, 1.0, 0.0], (5, 1)))
+    np.testing.assert_array_equal(col["c3"], np.tile([0.0, 0.0, 1.0], (5, 1)))
+    for term in identify.TERMS:  # the table gives every term its names, units and columns
+        t = identify.TERM_TABLE[term]
+        assert len(t.params) == len(t.units) == t.columns(q, qd, qdd).shape[-1]
+
+
+def test_fit_is_frozen():
+    import dataclasses
+
+    f = identify.fit(generate_dataset(GenerateConfig(samples=200)))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        f.theta = np.zeros(3)
+
+
+def _noisy(seed=0, samples=600, trajectories=2):
+    ds = generate_dataset(GenerateConfig(samples=samples, trajectories=trajectories, seed=seed,
+                                         overrides=dict(damping=(0.5, 0.2, 0.3))))
+    rng = np.random.default_rng(seed)
+    ds.u[:] += rng.normal(0, 0.3, ds.u.shape)
+    return ds
+
+
+def test_least_squares_equals_lstsq_on_stacked_data():
+    ds = _noisy()
+    terms = identify.MODELS["full"]
+    Phi, y = identify.design_matrix(ds, terms)
+    theta = np.linalg.lstsq(Phi, y, rcond=None)[0]
+    f = identify.fit(ds, "full")
+    np.testing.assert_allclose(f.theta, theta, rtol=1e-10, atol=1e-12)
+    resid = y - Phi @ theta
+    np.testing.assert_allclose(f.rmse, np.sqrt(np.mean(resid.reshape(-1, 3) ** 2, axis=0)),
+                               rtol=1e-10)
+    cov = resid @ resid / (len(y) - len(theta)) * np.linalg.inv(Phi.T @ Phi)
+    np.testing.assert_allclose(f.stderr, np.sqrt(np.diag(cov)), rtol=1e-8)
+
+
+def test_streamed_chunks_equal_in_memory_fit():
+    ds = _noisy(samples=1000, trajectories=3)
+    whole = identify.fit(ds, "viscous,coulomb", coulomb_deadband=0.05)
+    chunks = [ds.select(slice(a, a + 377)) for a in range(0, len(ds), 377)]
+    streamed = identify.fit(iter(chunks), "viscous,coulomb", coulomb_deadband=0.05)
+    for k in ("theta", "stderr", "rmse"):
+        np.testing.assert_allclose(getattr(streamed, k), getattr(whole, k), rtol=1e-10)
+    assert streamed.n_samples == whole.n_samples == len(ds)
+    a, b = (identify.Accumulator(("viscous",)).add(c) for c in (chunks[0], chunks[1]))
+    merged = a.merge(b).fit()
+    direct = identify.fit(ds.select(slice(0, 754)), "viscous")
+    np.testing.assert_allclose(merged.theta, direct.theta, rtol=1e-10)
+
+
+def _replace(ds, **kw):
+    import dataclasses
+
+    return dataclasses.replace(ds, **kw)
+
+
+def test_degenerate_data_gets_a_verdict_not_plausible():
+    import json
+
+    ds = generate_dataset(GenerateConfig(samples=200))
+    zero = _replace(ds, q=0 * ds.q, qd=0 * ds.qd, qdd=0 * ds.qdd, u=0 * ds.u)
+    no_torque = _replace(ds, u=0 * ds.u)
+    for bad in (zero, no_torque):
+        f = identify.fit(bad)
+        assert not any(v.startswith("plausible") for v in f.verdicts), f.verdicts
+        assert any("g is undefined" in v for v in f.verdicts)
+        d = f.to_dict()
+        text = json.dumps(d, allow_nan=False)  # strict JSON: null and a reason
+        assert d["g"] is None and "m1 + m2 = 0" in d["undefined"]["g"]
+        assert "NaN" not in text and "Infinity" not in text
+    d = identify.fit(zero).to_dict()
+    assert d["stderr"][0] is None and "not identifiable" in d["undefined"]["stderr.m1"]
+
+
+@pytest.mark.parametrize("factor", [1e300, 1e120])
+def test_absurdly_scaled_data_is_refused_in_one_line(factor):
+    ds = generate_dataset(GenerateConfig(samples=200))
+    big = _replace(ds, q=ds.q * factor, qd=ds.qd * factor, qdd=ds.qdd * factor, u=ds.u * factor)
+    with pytest.raises(identify.InputError, match="rescale"):
+        identify.fit(big)
+
+
+def test_config_validation():
+    with pytest.raises(identify.InputError, match="unknown model"):
+        identify.IdentifyConfig(model="rigid,spring")
+    with pytest.raises(identify.InputError, match="savgol window"):
+        identify.IdentifyConfig(savgol_window=20)
+    with pytest.raises(identify.InputError, match="deadband"):
+        identify.IdentifyConfig(deadband=float("nan"))
