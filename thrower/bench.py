@@ -39,9 +39,9 @@ def render_rate(task: ThrowTask, frames: int = 30, width: int = 640, height: int
 
 def run(task: ThrowTask, batch: int = 250, repeats: int = 3, render: bool = False) -> dict:
     rng = np.random.default_rng(0)
-    thetas = rng.normal(0, 10, (batch, 10))
+    thetas = rng.normal(0, 10, (batch, task.n_weights))
     m = task.model
-    steps = (task.dmp.steps - 1) * task.config.substeps
+    steps = (task.dmp.steps - 1) * task.params.substeps
     b = mjbatch.Batch(m, nsim=batch, nthread=task.config.threads)
     ctrl = np.zeros((batch, steps, m.nu))
 
@@ -62,7 +62,7 @@ def run(task: ThrowTask, batch: int = 250, repeats: int = 3, render: bool = Fals
             mujoco.mj_resetDataKeyframe(m, d, 0)
             for k in range(steps):
                 d.ctrl[:] = 0.0
-                d.eq_active[0] = k < task.config.release_step * task.config.substeps
+                d.eq_active[0] = k < task.config.release_step * task.params.substeps
                 mujoco.mj_step(m, d)
 
     t_loop = _best(loop, 1)

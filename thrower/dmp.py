@@ -85,7 +85,14 @@ class DMP:
 
     def rollout(self, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Desired (q, qd), each (B, steps, n_dims), for weights (B, n_weights)."""
-        w = np.asarray(weights, dtype=float)
+        try:
+            w = np.asarray(weights, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(f"weights must be numbers of shape (B, {self.n_weights})") from None
+        if w.ndim != 2 or w.shape[1] != self.n_weights:
+            raise InputError(f"weights must have shape (B, {self.n_weights}), got {w.shape}")
+        if not np.all(np.isfinite(w)):
+            raise InputError("weights have non-finite values (NaN or inf)")
         b = w.shape[0]
         w = w.reshape(b, self.n_dims, self.n_basis)
         f = np.einsum("kn,bjn->bkj", self.features(), w)  # (B, steps, dims)
@@ -126,7 +133,11 @@ COURSE = DMP()
 
 def desired_trajectory(weights: np.ndarray, dmp: DMP = COURSE) -> tuple[np.ndarray, np.ndarray]:
     """(q_des, qd_des) for weights (10,) -> (100, 2) each, or (B, 10) -> (B, 100, 2) each."""
-    w = np.asarray(weights, dtype=float)
+    try:
+        w = np.asarray(weights, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"weights must be numbers of shape ({dmp.n_weights},) or "
+                         f"(B, {dmp.n_weights})") from None
     if w.ndim not in (1, 2) or w.shape[-1] != dmp.n_weights:
         raise InputError(f"weights must have shape ({dmp.n_weights},) or (B, {dmp.n_weights}), "
                          f"got {w.shape}")

@@ -29,13 +29,13 @@ def throw_frames(task: ThrowTask, theta: np.ndarray, renderer, *, camera: str = 
     """Yield RGB frames of one throw: every ``stride``-th 100 Hz sample, then a still."""
     theta = np.asarray(theta, dtype=float).reshape(1, -1)
     r = task.rollout(theta)
-    qpos = r["state_qpos"][0]
+    qpos = r.state_qpos[0]
     m = task.model
     d = mujoco.MjData(m)
     rel = task.config.release_step
     ball3 = np.zeros((qpos.shape[0], 3))
-    ball3[:, [0, 2]] = r["ball_pos"][0]
-    reward, dist = float(r["reward"][0]), float(r["distance"][0])
+    ball3[:, [0, 2]] = r.ball_pos[0]
+    reward, dist = float(r.reward[0]), float(r.distance[0])
     eq = m.equality("hold").id
     frame_idx = list(range(0, qpos.shape[0], stride))
     if frame_idx[-1] != qpos.shape[0] - 1:

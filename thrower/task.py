@@ -4,87 +4,224 @@ Evaluation runs through ``mujoco.batch.Batch.rollout`` on all threads: the PD la
 model's actuators and the release is the weld ``hold`` switched off through ``eq_active`` as a
 rollout input, so no Python runs per physics step. Every simulation is independent, so results
 are bit-identical for any thread count and batch split.
+
+The model (``models/thrower/scene.xml``) is the single source of truth: gains, gravity
+compensation, torque limits, the timestep and the target are read from the compiled model;
+a :class:`ThrowConfig` field left at ``None`` means "the model's value", and the overrides are
+applied through ``MjSpec`` in one place, :func:`build_model`.
 """
 
 from __future__ import annotations
 
 import contextlib
 import math
+import numbers
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
+from robokit.config import option
 from robokit.errors import InputError
 from robokit.paths import model_path
 from thrower.dmp import COURSE, DMP
 
 TARGET_MEASURES = ("final", "closest", "height")
+RELEASE_TIME = 0.5
+"""The course's release time [s]: the weld ``hold`` is switched off at this sample."""
+RELEASE_STEP = round(RELEASE_TIME / COURSE.dt)
+ARM_JOINTS = ("shoulder", "elbow")
+ARM_BODIES = ("upper_arm", "forearm")
+REWARD_DISTANCE_WEIGHT = 1e4
+"""The course's reward R = -1e4 |b_T - target|^2 - 1e-4 sum_k |u_k|^2."""
+REWARD_EFFORT_WEIGHT = 1e-4
+
+
+def _is_int(x) -> bool:
+    return isinstance(x, numbers.Integral) and not isinstance(x, bool)
+
+
+def _is_real(x) -> bool:
+    return isinstance(x, numbers.Real) and not isinstance(x, bool)
 
 
 @dataclass(frozen=True)
 class ThrowConfig:
-    """Task settings (the homework's by default).
+    """Task settings (the homework's by default). ``None`` means the model's value."""
 
-    Attributes:
-      kp: PD position gain [N m/rad]; kd defaults to 2 sqrt(kp) [N m s/rad].
-      gravity_compensation: cancel gravity on the arm (the links' gravcomp). On by default:
-        the course's toy arm feels no gravity, so this keeps the task's PD behaviour (and the
-        reward's effort term, which counts only the PD torque) comparable to it.
-      torque_limit: |u| limit per joint [N m], None for none.
-      release_step: sample index at which the ball is released.
-      target: (x, z) [m] relative to the shoulder.
-      measure: 'final' (course: ball at the last sample), 'closest' (closest approach after
-        release) or 'height' (where the ball comes down through the target's height).
-      substeps: physics steps per 0.01 s control step (timestep = dt / substeps).
-      threads: rollout threads (0: all CPUs).
-    """
-
-    kp: float = 1400.0
-    kd: float | None = None
-    gravity_compensation: bool = True
-    torque_limit: float | None = None
-    release_step: int = 50
-    target: tuple[float, float] = (2.0, 1.0)
-    measure: str = "final"
-    substeps: int = 3
-    dmp: DMP = field(default_factory=lambda: COURSE)
-    threads: int = 0
+    kp: float | None = option(None, help="PD position gain of both joints", unit="N m/rad",
+                              default_text="the model's value, 1400")
+    kd: float | None = option(None, help="PD velocity gain of both joints", unit="N m s/rad",
+                              default_text="the model's value with the model's kp, else 2 sqrt(kp)")
+    gravity_compensation: bool | None = option(
+        None, help="cancel gravity on the arm's links (gravcomp); the course's toy arm feels none",
+        default_text="the model's value: on")
+    torque_limit: float | None = option(None, help="|u| limit per joint", unit="N m",
+                                        default_text="the model's value: none")
+    release_step: int = option(RELEASE_STEP, help="sample index at which the ball is released "
+                               f"({RELEASE_STEP} = {RELEASE_TIME:g} s at 100 Hz)")
+    target: tuple[float, float] | None = option(
+        None, n=2, help="target (x, z) relative to the shoulder", unit="m",
+        default_text="the scene's site 'target', (2, 1)")
+    measure: str = option("final", choices=TARGET_MEASURES,
+                          help="target measure: ball at the last sample (course), closest "
+                               "approach after the release, or where it comes down through the "
+                               "target's height")
+    substeps: int | None = option(None, help="physics steps per control step (the physics "
+                                  "timestep is the DMP's dt / substeps)",
+                                  default_text="from the model's timestep")
+    threads: int = option(0, help="rollout threads (0: all CPUs)")
+    dmp: DMP = option(factory=lambda: COURSE, cli=False, help="the movement primitive")
 
     def __post_init__(self):
-        if not (math.isfinite(self.kp) and self.kp > 0):
-            raise InputError(f"kp must be > 0, got {self.kp}")
-        if self.kd is not None and not (math.isfinite(self.kd) and self.kd >= 0):
-            raise InputError(f"kd must be >= 0, got {self.kd}")
-        if self.torque_limit is not None and not self.torque_limit > 0:
-            raise InputError(f"torque limit must be > 0 N m, got {self.torque_limit}")
-        if not 0 < self.release_step < self.dmp.steps:
-            raise InputError(f"release step must be in 1..{self.dmp.steps - 1}")
+        def real(name, v, lo_text, ok):
+            if v is None:
+                return
+            if not _is_real(v) or not math.isfinite(v) or not ok(v):
+                raise InputError(f"{name} must be {lo_text}, got {v!r}")
+
+        real("kp", self.kp, "a number > 0 [N m/rad]", lambda v: v > 0)
+        real("kd", self.kd, "a number >= 0 [N m s/rad]", lambda v: v >= 0)
+        real("torque_limit", self.torque_limit, "a number > 0 [N m] or None", lambda v: v > 0)
+        if self.gravity_compensation is not None and not isinstance(self.gravity_compensation,
+                                                                     (bool, np.bool_)):
+            raise InputError(f"gravity_compensation must be True, False or None, "
+                             f"got {self.gravity_compensation!r}")
+        if not isinstance(self.dmp, DMP):
+            raise InputError(f"dmp must be a thrower.DMP, got {type(self.dmp).__name__}")
+        if not _is_int(self.release_step) or not 0 < self.release_step < self.dmp.steps:
+            raise InputError(f"release_step must be an integer in 1..{self.dmp.steps - 1}, "
+                             f"got {self.release_step!r}")
+        if self.target is not None:
+            t = self.target
+            if (isinstance(t, (str, bytes)) or not hasattr(t, "__len__") or len(t) != 2
+                    or not all(_is_real(v) and math.isfinite(v) for v in t)):
+                raise InputError(f"target must be two finite numbers (x, z) [m], got {t!r}")
+            object.__setattr__(self, "target", (float(t[0]), float(t[1])))
         if self.measure not in TARGET_MEASURES:
             raise InputError(f"unknown measure {self.measure!r}; use {', '.join(TARGET_MEASURES)}")
-        if self.substeps < 1:
-            raise InputError(f"substeps must be >= 1, got {self.substeps}")
+        if self.substeps is not None and (not _is_int(self.substeps) or self.substeps < 1):
+            raise InputError(f"substeps must be an integer >= 1 or None (the model's timestep), "
+                             f"got {self.substeps!r}")
+        if not _is_int(self.threads) or self.threads < 0:
+            raise InputError(f"threads must be an integer >= 0 (0: all CPUs), got {self.threads!r}")
 
-    @property
-    def kd_value(self) -> float:
-        return 2.0 * math.sqrt(self.kp) if self.kd is None else float(self.kd)
 
-
-def build_model(config: ThrowConfig) -> mujoco.MjModel:
-    """Compile the thrower scene with the config's gains, limits, gravity compensation, dt."""
+def build_model(config: ThrowConfig | None = None) -> mujoco.MjModel:
+    """Compile the thrower scene, applying the config's overrides (the fields not ``None``)."""
+    config = config or ThrowConfig()
     spec = mujoco.MjSpec.from_file(str(model_path("thrower", "scene.xml")))
-    spec.option.timestep = config.dmp.dt / config.substeps
-    for name in ("tau1", "tau2"):
-        act = spec.actuator(name)
-        act.biasprm = [0.0, -config.kp, -config.kd_value] + [0.0] * 7
+    if config.substeps is not None:
+        spec.option.timestep = config.dmp.dt / config.substeps
+    for joint in ARM_JOINTS:
+        act = spec.actuator(joint)
+        kp, kd = -act.biasprm[1], -act.biasprm[2]
+        if config.kp is not None:
+            kp = float(config.kp)
+            kd = 2.0 * math.sqrt(kp)
+        if config.kd is not None:
+            kd = float(config.kd)
+        act.biasprm = [0.0, -kp, -kd] + [0.0] * 7
         if config.torque_limit is not None:
             act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
             act.forcerange = [-config.torque_limit, config.torque_limit]
-    for body in ("upper_arm", "forearm"):
-        spec.body(body).gravcomp = 1.0 if config.gravity_compensation else 0.0
-    return spec.compile()
+    if config.gravity_compensation is not None:
+        for body in ARM_BODIES:
+            spec.body(body).gravcomp = 1.0 if config.gravity_compensation else 0.0
+    m = spec.compile()
+    # the keyframe holds its pose with these gains: ctrl = kp q_home (the PD pushes
+    # ctrl - kp q - kd qd), as the model's own keyframe does for the model's kp
+    key = m.keyframe("home").id
+    for joint in ARM_JOINTS:
+        a = m.actuator(joint).id
+        m.key_ctrl[key, a] = -m.actuator_biasprm[a, 1] * m.key_qpos[key, m.jnt_qposadr[m.joint(joint).id]]
+    return m
+
+
+@dataclass(frozen=True)
+class ModelParameters:
+    """What the task reads back from the compiled model."""
+
+    kp: float  # [N m/rad]
+    kd: float  # [N m s/rad]
+    torque_limit: float | None  # [N m]
+    gravity_compensation: bool
+    timestep: float  # [s]
+    substeps: int  # physics steps per control step
+    target: tuple[float, float]  # (x, z) [m] from the shoulder (the site 'target')
+
+    @classmethod
+    def read(cls, m: mujoco.MjModel, dt: float) -> ModelParameters:
+        acts = [m.actuator(j) for j in ARM_JOINTS]
+        kp = {float(-a.biasprm[1]) for a in acts}
+        kd = {float(-a.biasprm[2]) for a in acts}
+        if len(kp) != 1 or len(kd) != 1:
+            raise InputError(f"the thrower's actuators must share one kp and kd, got {kp}, {kd}")
+        lim = None
+        if all(m.actuator_forcelimited[a.id] for a in acts):
+            lim = float(m.actuator_forcerange[acts[0].id][1])
+        grav = bool(all(m.body_gravcomp[m.body(b).id] == 1.0 for b in ARM_BODIES))
+        ratio = dt / m.opt.timestep
+        sub = round(ratio)
+        if sub < 1 or abs(ratio - sub) > 1e-9 * ratio:
+            raise InputError(f"the model's timestep {m.opt.timestep:g} s does not divide the "
+                             f"control period {dt:g} s")
+        shoulder = m.site("shoulder_site").pos
+        site = m.site("target").pos - shoulder
+        return cls(kp=kp.pop(), kd=kd.pop(), torque_limit=lim, gravity_compensation=grav,
+                   timestep=float(m.opt.timestep), substeps=sub,
+                   target=(float(site[0]), float(site[2])))
+
+
+@dataclass(frozen=True)
+class ThrowResult:
+    """A batch of B throws sampled at the DMP's rate (``steps`` samples, index 0 = the start).
+
+    Every array has the leading batch axis B; the arm plane is (x, z) relative to the shoulder.
+
+    Attributes:
+      time: (B, steps) sample times [s].
+      q, qd: (B, steps, 2) joint angles [rad] and velocities [rad/s] (shoulder, elbow).
+      u: (B, steps, 2) PD torques at the samples [N m] (clipped to the torque limit).
+      q_des, qd_des: (B, steps, 2) desired trajectory [rad, rad/s].
+      ball_pos, ball_vel: (B, steps, 2) ball position [m] and velocity [m/s].
+      reward: (B,) the course's R = -1e4 |b_T - target|^2 - 1e-4 sum |u|^2.
+      distance: (B,) distance to the target by the configured measure [m].
+      unstable: (B,) bool, the simulation blew up (warnings, non-finite or runaway states).
+      state_qpos, state_qvel: (B, steps, nq) and (B, steps, nv): MuJoCo's full state per sample.
+      ball_final: (B, 2) the final ball position b_T that the reward uses [m].
+      effort: (B,) sum over the samples of |u|^2 [N^2 m^2], the reward's effort term.
+    """
+
+    time: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    u: np.ndarray
+    q_des: np.ndarray
+    qd_des: np.ndarray
+    ball_pos: np.ndarray
+    ball_vel: np.ndarray
+    reward: np.ndarray
+    distance: np.ndarray
+    unstable: np.ndarray
+    state_qpos: np.ndarray
+    state_qvel: np.ndarray
+    ball_final: np.ndarray
+    effort: np.ndarray
+
+    @property
+    def returns(self) -> np.ndarray:
+        """(B,) the reward, -inf where the simulation is unstable (what the search maximizes)."""
+        return np.where(self.unstable, -np.inf, self.reward)
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        """Transitional dict-style access (``r["reward"]``) for callers not yet migrated to
+        attributes; to be removed once every caller uses attributes."""
+        if key not in self.__dataclass_fields__:
+            raise KeyError(key)
+        return getattr(self, key)
 
 
 @contextlib.contextmanager
@@ -106,21 +243,48 @@ def _quiet_stderr():
 
 
 class ThrowTask:
-    """The ball-throwing task. ``rewards(thetas)`` maps (B, 10) DMP weights to (B,) returns."""
+    """The ball-throwing task. ``rewards(thetas)`` maps (B, n_weights) DMP weights to (B,) returns.
+
+    ``ThrowTask(config)`` or ``ThrowTask(**fields)`` with the fields of :class:`ThrowConfig`.
+    """
 
     def __init__(self, config: ThrowConfig | None = None, **kwargs):
-        self.config = config or ThrowConfig(**kwargs)
-        cfg = self.config
-        self.model = build_model(cfg)
+        if config is not None and kwargs:
+            raise InputError("give either a ThrowConfig or keyword fields, not both")
+        if config is not None and not isinstance(config, ThrowConfig):
+            raise InputError(f"config must be a ThrowConfig, got {type(config).__name__}")
+        if config is None:
+            valid = set(ThrowConfig.__dataclass_fields__)
+            unknown = sorted(set(kwargs) - valid)
+            if unknown:
+                raise InputError(f"unknown ThrowTask setting {', '.join(map(repr, unknown))}; "
+                                 f"valid: {', '.join(sorted(valid))}")
+            config = ThrowConfig(**kwargs)
+        self.config = cfg = config
         self.dmp = cfg.dmp
-        self.target = np.asarray(cfg.target, dtype=float)
+        self.model = build_model(cfg)
+        self.params = ModelParameters.read(self.model, self.dmp.dt)
+        tgt = cfg.target if cfg.target is not None else self.params.target
+        self.target = np.asarray(tgt, dtype=float)
         m = self.model
         self._ball_q = m.jnt_qposadr[m.joint("ball").id]
         self._ball_v = m.jnt_dofadr[m.joint("ball").id]
-        self._arm_q = [m.jnt_qposadr[m.joint(j).id] for j in ("shoulder", "elbow")]
-        self._arm_v = [m.jnt_dofadr[m.joint(j).id] for j in ("shoulder", "elbow")]
+        self._arm_q = [m.jnt_qposadr[m.joint(j).id] for j in ARM_JOINTS]
+        self._arm_v = [m.jnt_dofadr[m.joint(j).id] for j in ARM_JOINTS]
+        self._act = [m.actuator(j).id for j in ARM_JOINTS]
+        self._eq = m.equality("hold").id
+        self._key = m.keyframe("home").id
         self._spec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_EQ_ACTIVE
         self._batch: mjbatch.Batch | None = None
+
+    @property
+    def n_weights(self) -> int:
+        return self.dmp.n_weights
+
+    @property
+    def release_time(self) -> float:
+        """[s]"""
+        return self.config.release_step * self.dmp.dt
 
     # ------------------------------------------------------------------ simulation
     def _get_batch(self, n: int) -> mjbatch.Batch:
@@ -130,21 +294,19 @@ class ThrowTask:
 
     def simulate(self, q_des: np.ndarray, qd_des: np.ndarray) -> dict[str, np.ndarray]:
         """Roll out desired trajectories (B, steps, 2); states at every sample (B, steps, ...)."""
-        cfg = self.config
+        cfg, par, m = self.config, self.params, self.model
         b, steps, _ = q_des.shape
-        sub = cfg.substeps
-        kd = cfg.kd_value
-        ctrl = cfg.kp * q_des[:, :-1] + kd * qd_des[:, :-1]  # held over each control step
-        eq = (np.arange(steps - 1) < cfg.release_step).astype(float)
-        control = np.empty((b, steps - 1, 3))
-        control[..., :2] = ctrl
-        control[..., 2] = eq
+        sub = par.substeps
+        ctrl = par.kp * q_des[:, :-1] + par.kd * qd_des[:, :-1]  # held over each control step
+        control = np.zeros((b, steps - 1, m.nu + m.neq))
+        control[..., self._act] = ctrl
+        control[..., m.nu + self._eq] = np.arange(steps - 1) < cfg.release_step
         control = np.repeat(control, sub, axis=1)
         batch = self._get_batch(b)
         ids = np.arange(b)
-        batch.reset(ids=ids, keyframe=0, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        batch.reset(ids=ids, keyframe=self._key, stage=mujoco.mjtStage.mjSTAGE_NONE)
         q0 = np.asarray(batch.qpos[0]).copy()
-        v0 = np.zeros(self.model.nv)
+        v0 = np.zeros(m.nv)
         w0 = np.asarray(batch.warning[:b]).sum(axis=(1, 2)).copy()
         with _quiet_stderr():
             out = batch.rollout((steps - 1) * sub, control=control, control_spec=int(self._spec),
@@ -158,49 +320,47 @@ class ThrowTask:
         huge = np.any(np.abs(qvel) > 1e6, axis=(1, 2))
         return {"qpos": qpos, "qvel": qvel, "unstable": (warn > 0) | ~finite | huge}
 
-    def rollout(self, thetas: np.ndarray) -> dict[str, np.ndarray]:
-        """Everything about a batch of throws; arrays have a leading batch axis.
-
-        Returns time (B, steps), q, qd, u, q_des, qd_des (B, steps, 2), ball_pos, ball_vel
-        (B, steps, 2) in the arm plane (x, z) relative to the shoulder [m, m/s], reward (B,),
-        distance (B,) to the target by the configured measure [m], unstable (B,) bool, and
-        MuJoCo's full state_qpos (B, steps, nq) and state_qvel (B, steps, nv) per sample.
-        """
+    def rollout(self, thetas: np.ndarray) -> ThrowResult:
+        """Everything about a batch of throws (B, n_weights) or one (n_weights,): see
+        :class:`ThrowResult`."""
         thetas = self._check(thetas)
         q_des, qd_des = self.dmp.rollout(thetas)
         return self.rollout_desired(q_des, qd_des)
 
-    def rollout_desired(self, q_des: np.ndarray, qd_des: np.ndarray) -> dict[str, np.ndarray]:
+    def rollout_desired(self, q_des: np.ndarray, qd_des: np.ndarray) -> ThrowResult:
         """As :meth:`rollout`, for arbitrary desired trajectories (B, steps, 2) (no DMP)."""
         q_des, qd_des = np.asarray(q_des, dtype=float), np.asarray(qd_des, dtype=float)
-        if q_des.shape != qd_des.shape or q_des.shape[1:] != (self.dmp.steps, 2):
-            raise InputError(f"desired trajectories must be (B, {self.dmp.steps}, 2)")
+        want = (self.dmp.steps, self.dmp.n_dims)
+        if q_des.ndim != 3 or q_des.shape != qd_des.shape or q_des.shape[1:] != want:
+            raise InputError(f"desired trajectories q_des, qd_des must both be (B, {want[0]}, "
+                             f"{want[1]}), got {q_des.shape} and {qd_des.shape}")
+        if not (np.all(np.isfinite(q_des)) and np.all(np.isfinite(qd_des))):
+            raise InputError("desired trajectories have non-finite values")
         sim = self.simulate(q_des, qd_des)
+        par = self.params
         qpos, qvel = sim["qpos"], sim["qvel"]
         q = qpos[..., self._arm_q]
         qd = qvel[..., self._arm_v]
-        u = self.config.kp * (q_des - q) + self.config.kd_value * (qd_des - qd)
-        if self.config.torque_limit is not None:
-            u = np.clip(u, -self.config.torque_limit, self.config.torque_limit)
+        u = par.kp * (q_des - q) + par.kd * (qd_des - qd)
+        if par.torque_limit is not None:
+            u = np.clip(u, -par.torque_limit, par.torque_limit)
         ball_pos = qpos[..., self._ball_q + np.array([0, 2])]
         ball_vel = qvel[..., self._ball_v + np.array([0, 2])]
         dist = self._distance(ball_pos)
         with np.errstate(over="ignore", invalid="ignore"):
-            reward = -1e4 * dist**2 - 1e-4 * np.sum(u**2, axis=(1, 2))
+            effort = np.sum(u**2, axis=(1, 2))
+            reward = -REWARD_DISTANCE_WEIGHT * dist**2 - REWARD_EFFORT_WEIGHT * effort
         unstable = sim["unstable"] | ~np.isfinite(reward)
         b = q_des.shape[0]
-        return {
-            "time": np.broadcast_to(np.arange(self.dmp.steps) * self.dmp.dt, (b, self.dmp.steps)),
-            "q": q, "qd": qd, "u": u, "q_des": q_des, "qd_des": qd_des,
-            "ball_pos": ball_pos, "ball_vel": ball_vel,
-            "reward": reward, "distance": dist, "unstable": unstable,
-            "state_qpos": qpos, "state_qvel": qvel,
-        }
+        return ThrowResult(
+            time=np.broadcast_to(np.arange(self.dmp.steps) * self.dmp.dt, (b, self.dmp.steps)),
+            q=q, qd=qd, u=u, q_des=q_des, qd_des=qd_des, ball_pos=ball_pos, ball_vel=ball_vel,
+            reward=reward, distance=dist, unstable=unstable, state_qpos=qpos, state_qvel=qvel,
+            ball_final=ball_pos[:, -1], effort=effort)
 
     def rewards(self, thetas: np.ndarray) -> np.ndarray:
-        """R(theta) for (B, 10) weights -> (B,). Unstable simulations get -inf."""
-        r = self.rollout(thetas)
-        return np.where(r["unstable"], -np.inf, r["reward"])
+        """R(theta) for (B, n_weights) weights -> (B,). Unstable simulations get -inf."""
+        return self.rollout(thetas).returns
 
     def _distance(self, ball_pos: np.ndarray) -> np.ndarray:
         m = self.config.measure
@@ -223,12 +383,16 @@ class ThrowTask:
         return out
 
     def _check(self, thetas) -> np.ndarray:
-        t = np.asarray(thetas, dtype=float)
+        n = self.dmp.n_weights
+        try:
+            t = np.asarray(thetas, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(f"theta must be numbers, shape ({n},) or (B, {n})") from None
         if t.ndim == 1:
             t = t[None]
-        if t.ndim != 2 or t.shape[1] != self.dmp.n_weights:
-            raise InputError(f"theta must have {self.dmp.n_weights} values per row, got shape "
-                             f"{np.shape(thetas)}")
+        if t.ndim != 2 or t.shape[1] != n or t.shape[0] < 1:
+            raise InputError(f"theta must have shape ({n},) or (B, {n}) with B >= 1, got shape "
+                             f"{tuple(np.shape(thetas))}")
         if not np.all(np.isfinite(t)):
-            raise InputError("theta has non-finite values")
+            raise InputError("theta has non-finite values (NaN or inf)")
         return t

@@ -60,11 +60,15 @@
   </equality>
 
   <actuator>
-    <general name="tau1" class="thrower" joint="shoulder" biasprm="0 -1400 -74.83314773547883"/>
-    <general name="tau2" class="thrower" joint="elbow" biasprm="0 -1400 -74.83314773547883"/>
+    <!-- named after their joints; kd = 2 sqrt(kp) (critical damping of a unit inertia) -->
+    <general name="shoulder" class="thrower" joint="shoulder" biasprm="0 -1400 -74.83314773547883"/>
+    <general name="elbow" class="thrower" joint="elbow" biasprm="0 -1400 -74.83314773547883"/>
   </actuator>
 
   <keyframe>
-    <key name="home" qpos="-3.141592653589793 0 0 0 -2 1 0 0 0"/>
+    <!-- hanging straight down, at rest. The PD actuators push with ctrl - kp q - kd qd, so the
+         pose holds only with ctrl = kp q_home = (1400 * -pi, 0): without it the shoulder would
+         push with 4,398 N m. (The task rewrites this ctrl when it overrides kp.) -->
+    <key name="home" qpos="-3.141592653589793 0 0 0 -2 1 0 0 0" ctrl="-4398.229715025710 0"/>
   </keyframe>
 </mujoco>
