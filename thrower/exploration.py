@@ -16,14 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from thrower.search import _reps_update
+from thrower.search import reps_weights
 from thrower.task import ThrowTask
-
-
-def _weights(returns: np.ndarray, epsilon: float) -> np.ndarray:
-    mu, _ = _reps_update(np.eye(len(returns))[None], returns[None], np.zeros((1, len(returns))),
-                         epsilon, 1e-12)
-    return mu[0]  # the weights: REPS's weighted mean of the unit vectors
 
 
 def matched_noise(task: ThrowTask, sigma: float, rng: np.random.Generator, n: int = 200) -> float:
@@ -48,7 +42,7 @@ def compare(task: ThrowTask | None = None, *, iterations: int = 60, episodes: in
             th = mu_p + sigma * rng.standard_normal((episodes, d))
             R = task.rewards(th)
             R = np.where(np.isfinite(R), R, np.nanmin(R[np.isfinite(R)], initial=-1e12))
-            w = _weights(R, epsilon)
+            w = reps_weights(R, epsilon)
             mu_p = w @ th
             curves["parameter"][t, it] = R.mean()
 
@@ -57,7 +51,7 @@ def compare(task: ThrowTask | None = None, *, iterations: int = 60, episodes: in
             eps[:, 0] = 0.0  # the start state is given
             r = task.rollout_desired(q + eps, np.broadcast_to(qd, eps.shape))
             Ra = np.where(r["unstable"], -1e12, r["reward"])
-            wa = _weights(Ra, epsilon)
+            wa = reps_weights(Ra, epsilon)
             mu_a = dmp.imitate(np.tensordot(wa, q[0] + eps, axes=1))
             curves["action"][t, it] = Ra.mean()
             if t == 0 and it == 0:
