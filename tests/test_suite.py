@@ -1,26 +1,52 @@
-"""dm_env environments: the dm_env conformance mixin, determinism, rewards, rendering."""
+"""The dm_env suite (robolearn.suite): every task through dm_env's conformance mixin and an
+episode in its specs; then task-specific truths (rewards, determinism, rendering)."""
 
 import unittest
 
 import numpy as np
+import pytest
 from dm_env import test_utils
 
 from robolearn import suite
 
 
-class SpinbotTrackingTest(test_utils.EnvironmentTestMixin, unittest.TestCase):
-    def make_object_under_test(self):
-        return suite.load("spinbot", "tracking", task_kwargs={"random": 0})
+def _conformance_case(domain, task):
+    class Case(test_utils.EnvironmentTestMixin, unittest.TestCase):
+        def make_object_under_test(self):
+            return suite.load(domain, task, task_kwargs={"random": 0})
+
+    Case.__name__ = f"{domain}_{task}"
+    return Case
 
 
-class ThrowerTorqueTest(test_utils.EnvironmentTestMixin, unittest.TestCase):
-    def make_object_under_test(self):
-        return suite.load("thrower", "torque", task_kwargs={"random": 0})
+@pytest.mark.parametrize("domain, task", suite.ALL_TASKS)
+def test_task_passes_dm_env_conformance_and_steps_in_spec(domain, task):
+    """Every task of the suite: dm_env's own test mixin, then an episode of random actions in
+    the action spec whose observations match the observation spec, and the same seed giving
+    the same episode."""
+    cases = unittest.defaultTestLoader.loadTestsFromTestCase(_conformance_case(domain, task))
+    result = unittest.TestResult()
+    cases.run(result)
+    assert result.testsRun > 0 and result.wasSuccessful(), result.failures + result.errors
 
+    def episode(seed):
+        env = suite.load(domain, task, task_kwargs={"random": seed})
+        spec, obs_spec = env.action_spec(), env.observation_spec()
+        rng = np.random.default_rng(seed)
+        ts, out = env.reset(), []
+        while True:
+            for k, s in obs_spec.items():
+                s.validate(ts.observation[k])
+                assert np.all(np.isfinite(ts.observation[k]))
+            out.append(np.concatenate([np.ravel(v) for v in ts.observation.values()]))
+            if ts.last():
+                return np.array(out)
+            low = np.broadcast_to(spec.minimum, spec.shape)
+            high = np.broadcast_to(spec.maximum, spec.shape)
+            ts = env.step(rng.uniform(low, high) * 0.1)
+            assert np.isfinite(ts.reward)
 
-class ThrowerEpisodicTest(test_utils.EnvironmentTestMixin, unittest.TestCase):
-    def make_object_under_test(self):
-        return suite.load("thrower", "episodic", task_kwargs={"random": 0})
+    np.testing.assert_array_equal(episode(5), episode(5))
 
 
 def test_specs_have_exact_dtypes_and_bounds():
@@ -90,8 +116,6 @@ def test_physics_render_headless():
 
 
 def test_unknown_names():
-    import pytest
-
     from robokit.errors import InputError
 
     with pytest.raises(InputError, match="choose one of"):
