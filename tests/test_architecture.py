@@ -79,7 +79,10 @@ def test_importing_a_package_changes_nothing(package):
     assert r.returncode == 0 and r.stderr == "", r.stderr
     out = json.loads(r.stdout)
     assert out["env"], f"import {package} changed os.environ"
-    assert out["heavy"] == [], f"import {package} imported {out['heavy']}"
+    # robolearn registers its Gymnasium environments on import (by entry-point strings: the
+    # environments' modules, mujoco included, load on gymnasium.make)
+    allowed = ["gymnasium"] if package == "robolearn" else []
+    assert out["heavy"] == allowed, f"import {package} imported {out['heavy']}"
 
 
 def test_a_notebook_keeps_its_matplotlib_backend():
