@@ -86,15 +86,17 @@ def run(main: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None,
     from robokit.atomic import describe_os_error
 
     gl.setup()
-    warnings.simplefilter("ignore")  # third-party warning text never reaches the terminal
-    os.environ.setdefault("PYTHONWARNINGS", "ignore")  # also in worker processes
     previous = None
     with contextlib.suppress(ValueError):  # not the main thread (tests calling main())
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    env_warnings = os.environ.get("PYTHONWARNINGS")
+    os.environ["PYTHONWARNINGS"] = "ignore"  # worker processes (Ray) too
     try:
-        if uses_mujoco:
-            quiet_mujoco()
-        return main(argv)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # third-party warning text never reaches the terminal
+            if uses_mujoco:
+                quiet_mujoco()
+            return main(argv)
     except RobokitError as exc:
         _say(f"{prog}: error: {_one_line(exc)}")
         return EXIT_USER
@@ -120,6 +122,10 @@ def run(main: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None,
              "ROBOKIT_DEBUG=1 for the traceback; please report it)")
         return EXIT_INTERNAL
     finally:
+        if env_warnings is None:
+            os.environ.pop("PYTHONWARNINGS", None)
+        else:
+            os.environ["PYTHONWARNINGS"] = env_warnings
         if previous is not None:
             with contextlib.suppress(ValueError):
                 signal.signal(signal.SIGTERM, previous)
