@@ -38,6 +38,9 @@ def _target_mode(path: Path, base: int = 0o666) -> int:
 def describe_os_error(exc: OSError, path: str | os.PathLike | None = None) -> str:
     """One line naming the path and the problem, e.g. 'out/x.npz: no space left on device'."""
     where = exc.filename if exc.filename is not None else path
+    if exc.errno == errno.EEXIST and where is not None and Path(where).exists() \
+            and not Path(where).is_dir():
+        return f"{where}: is a file, not a folder"
     what = {
         errno.ENOSPC: "no space left on device",
         errno.EROFS: "read-only file system",
