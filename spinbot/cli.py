@@ -1,218 +1,298 @@
-"""``spinbot``: generate synthetic Spinbot datasets, identify models, benchmark, render.
+"""``spinbot``: generate synthetic Spinbot datasets, identify models, benchmark, render, view.
 
-Run ``spinbot COMMAND --help`` for each command's options, units and defaults.
+Run ``spinbot COMMAND --help`` for each command's options, units and defaults. Every option is
+declared once, on a config dataclass (``GenerateConfig``, ``ModelOverrides``, ``ShardConfig``,
+``IdentifyConfig``, ...); a command is parse -> configs -> library call -> output.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import math
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 from robokit import cli as hcli
+from robokit.config import add_options, from_args, option
 from robokit.errors import InputError
 
 PROG = "spinbot"
 
 
-def _noise(text: str) -> dict:
-    """'0.01' -> the same std on every signal; 'q=1e-4,u=0.1' -> per signal group."""
-    from spinbot.sensors import NOISE_KEYS
+@dataclass(frozen=True)
+class BenchConfig:
+    """Options of ``spinbot bench``."""
 
-    text = text.strip()
-    if "=" not in text:
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"noise: expected a number or key=value list, got {text!r}") from None
-        return {k: v for k in NOISE_KEYS}
-    out = {}
-    for part in text.split(","):
-        key, _, val = part.partition("=")
-        key = key.strip()
-        if key not in NOISE_KEYS:
-            raise argparse.ArgumentTypeError(f"noise: unknown signal {key!r}; use {', '.join(NOISE_KEYS)}")
-        try:
-            out[key] = float(val)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"noise: {key} needs a number, got {val!r}") from None
-    return out
+    samples: int = option(5000, help="samples per trajectory", unit="samples")
+    trajectories: int = option(200, help="trajectories")
+    threads: int = option(0, help="threads (0: all CPUs)")
+    repeats: int = option(3, help="best of this many runs")
+
+    def __post_init__(self):
+        for name, low in (("samples", 1), ("trajectories", 1), ("threads", 0), ("repeats", 1)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise InputError(f"{name} must be an integer >= {low}, got {v!r}")
 
 
-def _vec3(name):
-    return lambda s: hcli.floats(s, 3, name)
+def _add_input(p: argparse.ArgumentParser, what: str, flag: str | None = None) -> None:
+    """The dataset a command reads: a path, or the course's recorded dataset."""
+    if flag is None:
+        p.add_argument("path", type=Path, nargs="?", default=None,
+                       help=f"dataset to {what}: a file (.txt homework layout, .npz, .csv) or "
+                            "a sharded dataset folder (spinbot generate --shards)")
+    else:
+        p.add_argument(flag, dest="path", type=Path, default=None,
+                       help=f"dataset to {what} (.txt, .npz, .csv) (default: generate one with "
+                            "the options below)")
+    p.add_argument("--course", action="store_true",
+                   help=f"{what} the course's recorded dataset, shipped with the package")
+
+
+def _add_ray(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
+                   help=f"{what} on Ray, one shard per task: no value starts a local Ray on "
+                        "this machine's CPUs; 'auto' or an address joins a running cluster "
+                        "(RAY_ADDRESS is honoured) (default: here, without Ray)")
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from spinbot.generation import GenerateConfig
+    from spinbot.identify import IdentifyConfig
+    from spinbot.model import ModelOverrides
+    from spinbot.shards import ShardConfig
+
     p = hcli.Parser(prog=PROG, description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     g = sub.add_parser("generate", help="simulate the PD-controlled Spinbot and log a dataset",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                       description="Simulate the PD-controlled Spinbot and log a dataset: one "
+                                   "file, or a folder of Parquet shards (--shards).")
     g.add_argument("--out", required=True, type=Path,
-                   help="output file; format from the extension: .txt (homework layout), .npz, .csv")
-    g.add_argument("--samples", type=int, default=100, help="logged samples per trajectory (N)")
-    g.add_argument("--trajectories", type=int, default=1, help="independent trajectories (simulations)")
-    g.add_argument("--rate", type=float, default=None,
-                   help="logging rate [Hz] = 1 / physics timestep (model default: 500)")
-    g.add_argument("--m1", type=float, default=None, help="point mass at joint 2 [kg] (model: 1.0)")
-    g.add_argument("--m2", type=float, default=None, help="point mass at E [kg] (model: 1.5)")
-    g.add_argument("--gravity", type=float, default=None, help="g [m/s^2] (model: 9.81)")
-    g.add_argument("--damping", type=_vec3("damping"), default=None, metavar="D1,D2,D3",
-                   help="viscous damping per joint [N s/m, N m s/rad, N s/m] (model: 0)")
-    g.add_argument("--friction", type=_vec3("friction"), default=None, metavar="F1,F2,F3",
-                   help="Coulomb friction per joint [N, N m, N] (model: 0)")
-    g.add_argument("--rotor-inertia", type=float, default=None,
-                   help="rotor inertia of joint 2 [kg m^2] (model: 0)")
-    g.add_argument("--q3-range", type=lambda s: hcli.floats(s, 2, "q3-range"), default=None,
-                   metavar="LO,HI", help="range of the radial joint q3 [m], > 0 (model: 0.1,1.0)")
-    g.add_argument("--kp", type=_vec3("kp"), default=None, metavar="K1,K2,K3",
-                   help="PD position gains [N/m, N m/rad, N/m] (model: 1000,200,1000)")
-    g.add_argument("--kd", type=_vec3("kd"), default=None, metavar="K1,K2,K3",
-                   help="PD velocity gains [N s/m, N m s/rad, N s/m] (model: 100,18,77)")
-    g.add_argument("--end-effector", default=None,
-                   help="mount an end effector at E: gripper (0.4 kg point mass) or racket "
-                        "(0.25 kg with rotational inertia); see models/effectors/README.md")
-    g.add_argument("--noise", type=_noise, default={}, metavar="SIGMA|KEY=SIGMA,...",
-                   help="Gaussian sensor noise std on the logged signals: one value for all, or "
-                        "per group q [m|rad], qd, qdd, u [N|N m], e.g. u=0.1,q=1e-4")
-    g.add_argument("--differentiate", choices=("none", "savgol"), default="none",
-                   help="savgol: derive qd, qdd from the (noisy) positions by a Savitzky-Golay filter")
-    g.add_argument("--savgol-window", type=int, default=21, help="filter window [samples, odd]")
-    g.add_argument("--savgol-order", type=int, default=3, help="filter polynomial order")
-    g.add_argument("--trajectory", default="sinusoids", help="sinusoids | chirp | random")
-    g.add_argument("--fmax", type=float, default=1.0, help="highest excitation frequency [Hz]")
-    g.add_argument("--seed", type=int, default=0, help="random seed (trajectories and noise)")
-    g.add_argument("--threads", type=int, default=0, help="simulation threads (0: all CPUs)")
+                   help="output: a file, format from the extension (.txt homework layout, .npz, "
+                        ".csv), or with --shards / --shard-samples / --resume a folder of "
+                        "Parquet shards and manifest.json")
+    add_options(g, GenerateConfig)
+    add_options(g.add_argument_group("model (MjSpec overrides)"), ModelOverrides)
+    shards = g.add_argument_group("sharded datasets")
+    add_options(shards, ShardConfig)
+    _add_ray(shards, "generate the shards")
     g.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                    help="progress bar (default: on when stderr is a terminal)")
 
-    i = sub.add_parser("identify", help="least-squares / grey-box identification of a dataset",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    i.add_argument("path", type=Path, nargs="?", default=None,
-                   help="dataset (.txt homework layout, .npz or .csv)")
-    i.add_argument("--course", action="store_true",
-                   help="identify the course's recorded dataset, shipped with the package")
-    i.add_argument("--model", default="rigid",
-                   help="rigid | friction | full, or a comma list of viscous,coulomb,rotor,offset")
-    i.add_argument("--test", type=Path, default=None,
-                   help="held-out dataset (default: the last trajectory, or the last 30%% of one)")
-    i.add_argument("--deadband", type=float, default=0.0,
-                   help="with Coulomb terms, ignore joint rows with |qd| below this [m/s, rad/s]")
+    i = sub.add_parser("identify", help="least-squares / IV / grey-box identification",
+                       description="Identify the Spinbot's inverse dynamics from a dataset. "
+                                   "--plot DIR writes a run folder (figures, summary.json, "
+                                   "run.json), replacing an earlier run there as a whole.")
+    _add_input(i, "identify")
+    i.add_argument("--test", default=None, metavar="FILE|SHARDS",
+                   help="held-out data: a dataset file; for a sharded dataset, shard indices or "
+                        "names (comma list) (default: the last trajectory, the last 30%% of a "
+                        "single one, or the last shard)")
+    add_options(i, IdentifyConfig)
     i.add_argument("--plot", type=Path, default=None, metavar="DIR",
-                   help="write one figure per joint (rigid, friction, full and --model) and summary.json")
+                   help="run folder: one figure per joint (rigid, friction, full and --model), "
+                        "summary.json and run.json")
     i.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    _add_ray(i, "read the shards")
 
-    r = sub.add_parser("render", help="play back a dataset (or a generated trajectory) as video",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    r.add_argument("--data", type=Path, default=None,
-                   help="dataset to play back (default: generate one with the options below)")
-    r.add_argument("--course", action="store_true",
-                   help="play back the course's recorded dataset, shipped with the package")
-    r.add_argument("--samples", type=int, default=2000, help="generated samples (500 Hz)")
-    r.add_argument("--trajectory", default="sinusoids", help="generated: sinusoids | chirp | random")
-    r.add_argument("--seed", type=int, default=0, help="generated: random seed")
-    r.add_argument("--end-effector", default=None, help="mount an end effector (gripper, racket)")
-    r.add_argument("--index", type=int, default=None, help="trajectory index to show (default: first)")
+    r = sub.add_parser("render", help="play back a dataset (or a generated trajectory) as video")
+    _add_input(r, "play back", flag="--data")
+    r.add_argument("--index", type=int, default=None,
+                   help="trajectory index to show (default: the first)")
+    add_options(r.add_argument_group("generated trajectory"), GenerateConfig,
+                only=("samples", "trajectory", "seed"), defaults={"samples": 2000})
+    add_options(r, ModelOverrides, only=("end_effector",))
     hcli.add_video_args(r, 10, "one frame every STRIDE samples (10 at 500 Hz = 50 fps, real time)")
 
-    b = sub.add_parser("bench", help="generation throughput vs bare physics and a Python loop",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    b.add_argument("--samples", type=int, default=5000, help="samples per trajectory")
-    b.add_argument("--trajectories", type=int, default=200, help="trajectories")
-    b.add_argument("--threads", type=int, default=0, help="threads (0: all CPUs)")
-    b.add_argument("--repeats", type=int, default=3, help="best of this many runs")
+    v = sub.add_parser("view", help="play a dataset's trajectory in MuJoCo's interactive viewer",
+                       description="Open MuJoCo's viewer on the Spinbot scene playing a "
+                                   "dataset's trajectory in real time, looping. Needs a display; "
+                                   "without one, use `spinbot render`.")
+    _add_input(v, "view", flag="--data")
+    v.add_argument("--index", type=int, default=None,
+                   help="trajectory index to show (default: the first)")
+    add_options(v.add_argument_group("generated trajectory"), GenerateConfig,
+                only=("samples", "trajectory", "seed"), defaults={"samples": 2000})
+    add_options(v, ModelOverrides, only=("end_effector",))
+    v.add_argument("--no-loop", dest="loop", action="store_false",
+                   help="play once instead of looping")
+
+    b = sub.add_parser("bench", help="generation throughput vs bare physics and a Python loop")
+    add_options(b, BenchConfig)
     b.add_argument("--json", action="store_true", help="print JSON")
     return p
 
 
+# ---------------------------------------------------------------- generate
+
+
 def _generate(a) -> int:
-    from spinbot.dataset import write_chunks
-    from spinbot.generation import GenerateConfig, generate, metadata
+    from spinbot.generation import GenerateConfig
+    from spinbot.model import ModelOverrides
+    from spinbot.shards import ShardConfig
+
+    gen = from_args(GenerateConfig, a, overrides=from_args(ModelOverrides, a))
+    shard_cfg = from_args(ShardConfig, a)
+    progress = hcli.progress_enabled(a.progress)
+    if shard_cfg.sharded or a.ray is not None:
+        return _generate_shards(a, gen, shard_cfg, progress)
+    from robokit.atomic import check_writable
+    from spinbot.dataset import check_format, write_chunks
+    from spinbot.generation import generate, metadata
     from spinbot.model import build_model, read_params
 
-    if a.samples < 1 or a.trajectories < 1:
-        raise InputError("--samples and --trajectories must be >= 1")
-    overrides = {k: v for k, v in {
-        "m1": a.m1, "m2": a.m2, "g": a.gravity, "damping": a.damping, "friction": a.friction,
-        "rotor_inertia": a.rotor_inertia, "kp": a.kp, "kd": a.kd, "rate": a.rate, "q3_range": a.q3_range,
-        "end_effector": a.end_effector,
-    }.items() if v is not None}
-    cfg = GenerateConfig(
-        samples=a.samples, trajectories=a.trajectories, trajectory=a.trajectory, seed=a.seed,
-        noise=a.noise, differentiate=a.differentiate, savgol_window=a.savgol_window,
-        savgol_order=a.savgol_order, fmax=a.fmax, threads=a.threads, overrides=overrides,
-    )
-    from spinbot.dataset import check_format
-
     check_format(a.out)
-    params = read_params(build_model(**overrides))  # validates before any file is opened
-    meta = metadata(cfg, params)
-    write_chunks(a.out, cfg.total, generate(cfg, progress=hcli.progress_enabled(a.progress)), meta)
-    print(f"wrote {cfg.total} samples ({cfg.trajectories} x {cfg.samples}) to {a.out}")
+    check_writable(a.out)
+    meta = metadata(gen, read_params(build_model(gen.overrides)))  # validates before writing
+    write_chunks(a.out, gen.total, generate(gen, progress=progress), meta)
+    print(f"wrote {gen.total} samples ({gen.trajectories} x {gen.samples}) to {a.out}")
     return 0
 
 
-def _identify(a) -> int:
-    from robokit.atomic import write_json
-    from spinbot import dataset, identify
+def _generate_shards(a, gen, shard_cfg, progress: bool) -> int:
+    from spinbot import shards
 
+    if a.out.suffix.lower() in (".txt", ".npz", ".csv", ".parquet"):
+        raise InputError(f"{a.out}: a sharded dataset is a folder; give --out DIR/")
+    with _ray_mapper(a.ray, "generate") as mapper:
+        man = shards.generate_shards(a.out, gen, shard_cfg, mapper=mapper, progress=progress,
+                                     threads=1 if mapper is not None else None)
+    made = len(man["made_now"])
+    kept = len(man["shards"]) - made
+    print(f"wrote {man['rows']} samples ({gen.trajectories} x {gen.samples}) as "
+          f"{len(man['shards'])} Parquet shards to {a.out} ({made} made now"
+          + (f", {kept} already there and checked" if kept else "") + ")")
+    return 0
+
+
+class _ray_mapper:
+    """``map(fn, items)`` on Ray through robokit.cluster, or None (run here)."""
+
+    def __init__(self, address: str | None, what: str):
+        self.address, self.what, self._ctx = address, what, None
+
+    def __enter__(self):
+        if self.address is None:
+            return None
+        try:
+            from robokit import cluster
+        except ImportError:
+            raise InputError("--ray needs robokit.cluster (and Ray): pip install "
+                             "hw5-robot-learning[cluster]") from None
+        self._ctx = cluster.session(None if self.address == "local" else self.address)
+        self._ctx.__enter__()
+        return lambda fn, items: cluster.map_ordered(fn, items, num_cpus=1,
+                                                     desc=f"{self.what} (ray)")
+
+    def __exit__(self, *exc):
+        if self._ctx is not None:
+            return self._ctx.__exit__(*exc)
+        return False
+
+
+# ---------------------------------------------------------------- identify
+
+
+def _dataset_path(a) -> Path:
     if a.course == (a.path is not None):
         raise InputError("give a dataset path or --course (not both)")
     if a.course:
         from spinbot.data import course_data_path
 
-        a.path = course_data_path()
-    ds = dataset.read(a.path)
-    terms = identify.parse_terms(a.model)
-    if a.test is not None:
-        train, test = ds, dataset.read(a.test)
-    else:
-        train, test = identify.split_holdout(ds)
-    f = identify.fit(ds, terms, coulomb_deadband=a.deadband)
-    fit_train = f if train is ds else identify.fit(train, terms, coulomb_deadband=a.deadband)
-    import dataclasses
+        return course_data_path()
+    return a.path
 
-    f = dataclasses.replace(f, test_rmse=identify.evaluate(fit_train, test))
-    result = f.to_dict()
-    result["path"] = str(a.path)
-    result["test"] = str(a.test) if a.test else "held-out: " + (
-        "last trajectory" if len(ds.trajectories()) > 1 else "last 30% of samples")
-    result["term_support"] = identify.term_support(train, test, coulomb_deadband=a.deadband)
+
+def _identify(a) -> int:
+    from robokit.atomic import check_writable, dumps
+    from spinbot import dataset, identify
+    from spinbot.identify import IdentifyConfig
+
+    cfg = from_args(IdentifyConfig, a)
+    path = _dataset_path(a)
     if a.plot is not None:
-        from spinbot.plots import plot_joints
+        from robokit.runfolder import check_run_location
 
-        names = list(dict.fromkeys(["rigid", "friction", "full", f.model]))
-        fits = {n: (f if n == f.model else identify.fit(ds, n, coulomb_deadband=a.deadband))
-                for n in names}
-        result["figures"] = plot_joints(ds, fits, a.plot, title=a.path.name)
-        result["models"] = {n: fits[n].to_dict() for n in names}
-        write_json(a.plot / "summary.json", result)
+        check_run_location(a.plot)
+        check_writable(a.plot / "summary.json")
+    from spinbot import shards
+
+    if shards.is_sharded(path):
+        if a.plot is not None:
+            raise InputError("--plot draws a dataset file; for a sharded dataset, identify "
+                             "without --plot")
+        with _ray_mapper(a.ray, "identify") as mapper:
+            f, result = _identify_shards(path, cfg, a.test, mapper)
+    else:
+        if a.ray is not None:
+            raise InputError("--ray reads sharded datasets (a folder); this is a file")
+        ds = dataset.read(path)
+        test = dataset.read(a.test) if a.test is not None else None
+        f, result = identify.identify(ds, cfg, test=test, test_label=a.test)
+    result["path"] = str(path)
+    if a.plot is not None:
+        _write_plots(a, cfg, dataset.read(path), f, result)
     if a.json:
-        from robokit.atomic import to_jsonable
-
-        print(json.dumps(to_jsonable(result)))
+        print(dumps(result))
     else:
         _print_fit(result)
     return 0
 
 
+def _identify_shards(path: Path, cfg, test, mapper):
+    import dataclasses
+
+    from spinbot import shards
+
+    whole, _, test_rmse, test_files = shards.fit_shards(path, cfg, test=test, mapper=mapper)
+    if test_rmse is not None:
+        whole = dataclasses.replace(whole, test_rmse=test_rmse)
+    result = whole.to_dict()
+    result["test"] = ("held-out shards: " + ", ".join(test_files)) if test_files else \
+        "none (a single shard)"
+    return whole, result
+
+
+def _write_plots(a, cfg, ds, f, result) -> None:
+    from robokit.atomic import write_json
+    from robokit.runfolder import run_folder
+    from spinbot.plots import identification_figures
+
+    inputs = {"path": str(result["path"]), "course": bool(a.course), "test": a.test}
+    with run_folder(a.plot, configs={"identify": cfg, "input": inputs}) as tmp:
+        figures, models = identification_figures(ds, cfg, f, tmp, title=Path(result["path"]).name)
+        result["figures"] = [str(a.plot / Path(p).name) for p in figures]
+        result["models"] = models
+        write_json(tmp / "summary.json", {**result, "figures": [Path(p).name for p in figures]})
+
+
+def _num(v, fmt: str) -> str:
+    return "undefined" if v is None else format(v, fmt)
+
+
 def _print_fit(r: dict) -> None:
-    print(f"{r['path']}: {r['n_samples']} samples, model {r['model']}")
+    print(f"{r['path']}: {r['n_samples']} samples, model {r['model']}, method {r['method']}")
     print(f"  {'parameter':<10} {'value':>12} {'stderr':>12}")
     for name, v in r["parameters"].items():
-        print(f"  {name:<10} {v['value']:>12.6g} {v['stderr']:>12.3g}")
-    print(f"  m1 = {r['m1']:.6g} kg, m2 = {r['m2']:.6g} kg, g = {r['g']:.6g} +- {r['g_stderr']:.2g} m/s^2")
+        print(f"  {name:<10} {v['value']:>12.6g} {_num(v['stderr'], '>12.3g')}")
+    print(f"  m1 = {r['m1']:.6g} kg, m2 = {r['m2']:.6g} kg, g = {_num(r['g'], '.6g')} +- "
+          f"{_num(r['g_stderr'], '.2g')} m/s^2")
     print("  RMSE per joint [N, N m, N]: " + ", ".join(f"{x:.4g}" for x in r["rmse"]))
     if "test_rmse" in r:
-        print(f"  held-out RMSE ({r['test']}): " + ", ".join(f"{x:.4g}" for x in r["test_rmse"]))
-    print(f"  condition number {r['cond']:.3g}, rank {r['rank']}")
+        print(f"  held-out RMSE ({r['test']}): "
+              + ", ".join(_num(x, ".4g") for x in r["test_rmse"]))
+    print(f"  condition number {_num(r['cond'], '.3g')}, rank {r['rank']}")
+    info = r.get("info", {})
+    if r["method"] == "iv" and "iterations" in info:
+        print(f"  IV: {info['iterations']} iterations, "
+              + ("converged" if info["converged"] else "not converged")
+              + f"; controller from {info['controller']}")
     for v in r["verdicts"]:
         print(f"  verdict: {v}")
-    for s in r["term_support"]:
+    for s in r.get("term_support", []):
         mark = "supported" if s["supported"] else "not supported"
         print(f"  term {s['term']:<8} max|t| {s['max_abs_t']:8.3g}  held-out RMSE "
               + ", ".join(f"{x:.3g}" for x in s["test_rmse"]) + f"  -> {mark}")
@@ -220,30 +300,35 @@ def _print_fit(r: dict) -> None:
         print("  figures: " + ", ".join(r["figures"]))
 
 
-def _render(a) -> int:
-    from robokit import video
+# ---------------------------------------------------------------- render, view
+
+
+def _playback(a):
+    """The model and dataset a render or view command shows."""
     from spinbot import dataset
     from spinbot.generation import GenerateConfig, generate_dataset
-    from spinbot.model import build_model
+    from spinbot.model import ModelOverrides, build_model
+
+    ov = from_args(ModelOverrides, a)
+    model = build_model(ov)
+    if a.course or a.path is not None:
+        ds = dataset.read(_dataset_path(a))
+    else:
+        ds = generate_dataset(from_args(GenerateConfig, a, overrides=ov))
+    return model, ds
+
+
+def _render(a) -> int:
+    from robokit import video
     from spinbot.render import render_dataset
 
     video.check_path(a.out)
     if a.stride < 1:
-        raise InputError("--stride must be >= 1")
-    overrides = {"end_effector": a.end_effector} if a.end_effector else {}
-    model = build_model(**overrides)
-    video.check_size(a.width, a.height, model)
-    if a.course:
-        if a.data is not None:
-            raise InputError("give --data or --course (not both)")
-        from spinbot.data import course_data_path
+        raise InputError(f"--stride must be an integer >= 1, got {a.stride}")
+    from spinbot.model import ModelOverrides, build_model
 
-        a.data = course_data_path()
-    if a.data is not None:
-        ds = dataset.read(a.data)
-    else:
-        ds = generate_dataset(GenerateConfig(samples=a.samples, trajectory=a.trajectory,
-                                             seed=a.seed, overrides=overrides))
+    video.check_size(a.width, a.height, build_model(from_args(ModelOverrides, a)))
+    model, ds = _playback(a)
     info = render_dataset(a.out, ds, model, width=a.width, height=a.height, stride=a.stride,
                           text=not a.no_text, trajectory=a.index)
     print(f"wrote {info['path']}: {info['frames']} frames {a.width}x{a.height} at "
@@ -251,19 +336,38 @@ def _render(a) -> int:
     return 0
 
 
+def _view(a) -> int:
+    from spinbot.render import view_dataset
+
+    model, ds = _playback(a)
+    view_dataset(model, ds, trajectory=a.index, loop=a.loop, prog=PROG)
+    return 0
+
+
+# ---------------------------------------------------------------- bench
+
+
 def _bench(a) -> int:
+    from robokit.atomic import dumps
     from spinbot import bench
 
-    r = bench.run(samples=a.samples, trajectories=a.trajectories, threads=a.threads,
-                  repeats=a.repeats)
+    cfg = from_args(BenchConfig, a)
+    r = bench.run(samples=cfg.samples, trajectories=cfg.trajectories, threads=cfg.threads,
+                  repeats=cfg.repeats)
     if a.json:
-        print(json.dumps(r))
-    else:
-        print(f"spinbot bench: {r['samples']} samples ({r['trajectories']} trajectories), "
-              f"threads {r['threads']}")
-        print(f"  generate          {r['generate_samples_per_s']:>12,.0f} samples/s")
-        print(f"  bare Batch.step   {r['bare_steps_per_s']:>12,.0f} steps/s")
-        print(f"  Python loop       {r['python_loop_samples_per_s']:>12,.0f} samples/s")
+        print(dumps(r))
+        return 0
+    print(f"spinbot bench: {r['samples']} samples ({r['trajectories']} trajectories), "
+          f"threads {r['threads']}")
+    for key, label, unit in (("generate_samples_per_s", "generate", "samples/s"),
+                             ("bare_steps_per_s", "bare Batch.step", "steps/s"),
+                             ("python_loop_samples_per_s", "Python loop", "samples/s")):
+        if key in r:
+            v = r[key]
+            shown = f"{v:>12,.0f}" if isinstance(v, (int, float)) and math.isfinite(v) else \
+                f"{'n/a':>12}"
+            print(f"  {label:<17} {shown} {unit}")
+    if "generate_over_bare" in r:
         print(f"  generate / bare = {r['generate_over_bare']:.2f}, "
               f"generate / loop = {r['generate_over_loop']:.1f}")
     return 0
@@ -271,7 +375,7 @@ def _bench(a) -> int:
 
 def _main(argv: Sequence[str] | None) -> int:
     a = build_parser().parse_args(argv)
-    return {"generate": _generate, "identify": _identify, "render": _render,
+    return {"generate": _generate, "identify": _identify, "render": _render, "view": _view,
             "bench": _bench}[a.command](a)
 
 

@@ -691,3 +691,160 @@ def noise_warnings(ds: Dataset, f: Fit) -> list[str]:
             f"{', '.join(f'{s:.2g}' for s in sq)} m, rad, m): least squares is biased "
             f"(errors in variables, up to about {100 * worst:.2g}% of the acceleration "
             "variance is noise) and its standard errors ignore that; use --method iv"]
+
+
+# ---------------------------------------------------------------- instrumental variables
+
+
+def _controller_params(ds: Dataset):
+    """The controller that drove the robot: gains and gravity compensation from the dataset's
+    metadata (a generated dataset records them), else the shipped model's."""
+    from spinbot.model import SpinbotParams, build_model, read_params
+
+    meta = ds.meta if isinstance(ds.meta, dict) else {}
+    params = meta.get("params")
+    if isinstance(params, dict):
+        try:
+            return SpinbotParams(**params), "dataset metadata"
+        except (TypeError, InputError):
+            pass
+    return read_params(build_model(scene=False)), "the shipped model (no metadata)"
+
+
+def _estimate_overrides(f: Fit, ctrl, ds: Dataset):
+    """ModelOverrides of the plant with the estimated parameters, the controller's gains."""
+    from spinbot.model import ModelOverrides
+
+    p = f.params()
+    m1, m2 = p["m1"], p["m2"]
+    if not (m1 > 0 and m2 > 0 and m1 + m2 > 0):
+        raise InputError(f"--method iv simulates the estimate, which needs positive masses; "
+                         f"the estimate has m1 = {m1:.4g} kg, m2 = {m2:.4g} kg (try another "
+                         "model, or least squares)")
+    g = p["(m1+m2)g"] / (m1 + m2)
+    if not (math.isfinite(g) and g >= 0):
+        raise InputError(f"--method iv needs g >= 0 to simulate the estimate, got {g:.4g}")
+    kw = {"m1": m1, "m2": m2, "g": g, "kp": ctrl.kp, "kd": ctrl.kd,
+          "rate": 1.0 / log_dt(ds)}
+    if "viscous" in f.terms:
+        kw["damping"] = tuple(max(p[f"b{j}"], 0.0) for j in (1, 2, 3))
+    if "rotor" in f.terms:
+        kw["rotor_inertia"] = max(p["I2"], 0.0)
+    return ModelOverrides(**kw)
+
+
+def simulate_reference(ds: Dataset, overrides, ctrl) -> Dataset:
+    """The dataset's recorded reference (q_des, qd_des) replayed on the model ``overrides``
+    (MuJoCo, one batch of every trajectory), with the recorded controller ``ctrl``; returns
+    the simulated, noise-free q, qd, qdd, u at the dataset's samples."""
+    from spinbot.controller import PDController
+    from spinbot.model import build_model
+    from spinbot.simulator import Simulator
+
+    if getattr(ds, "q_des", None) is None:
+        raise InputError("--method iv needs the recorded reference q_des, qd_des (a dataset "
+                         "from spinbot generate has it; this one does not)")
+    trajs = ds.trajectories()
+    idx = [np.flatnonzero(ds.traj == k) for k in trajs]
+    lengths = {len(i) for i in idx}
+    if len(lengths) != 1:
+        raise InputError("--method iv simulates all trajectories as one batch: they need the "
+                         f"same number of samples, got {sorted(lengths)}")
+    model = build_model(overrides, scene=False)
+    sim = Simulator(model, nsim=len(trajs))
+    sim.controller = PDController(ctrl)  # the controller that ran, not one for the estimate
+    q_des = np.stack([ds.q_des[i] for i in idx])
+    qd_des = np.stack([ds.qd_des[i] for i in idx])
+    sim.reset(q_des[:, 0], qd_des[:, 0])
+    log = sim.split(sim.run(q_des, qd_des))
+    out = {k: np.empty((len(ds), 3)) for k in ("q", "qd", "qdd", "u")}
+    for b, i in enumerate(idx):
+        for k in out:
+            out[k][i] = log[k][b]
+    return dataclasses.replace(ds, **out)
+
+
+def fit_iv(ds: Dataset, model: str | Sequence[str] = "rigid", *, iterations: int = 30,
+           tol: float = 1e-6) -> Fit:
+    """IDIM-IV (Janot, Vandanjon, Gautier): least squares where the instruments Z are the
+    regressors of a simulation of the current estimate driven by the recorded reference; the
+    estimate theta = (Z^T Phi)^-1 Z^T y is iterated to a fixed point, starting from least
+    squares. Standard errors: sigma^2 (Z^T Phi)^-1 Z^T Z (Phi^T Z)^-1."""
+    terms = parse_terms(model)
+    if "coulomb" in terms or "offset" in terms:
+        raise InputError("--method iv supports the terms rigid, viscous, rotor: Coulomb "
+                         "friction and offsets are not simulated from the estimate")
+    ls = fit(ds, terms)
+    ctrl, ctrl_src = _controller_params(ds)
+    Phi, y = design_matrix(ds, terms)
+    scale = np.linalg.norm(Phi, axis=0)
+    scale[scale == 0] = 1.0
+    A = Phi / scale
+    f, history, converged = ls, [ls.theta.tolist()], False
+    for _ in range(iterations):
+        sim = simulate_reference(ds, _estimate_overrides(f, ctrl, ds), ctrl)
+        Z = features(sim.q, sim.qd, sim.qdd, terms).reshape(-1, len(ls.theta)) / scale
+        M = Z.T @ A
+        try:
+            theta = np.linalg.solve(M, Z.T @ y) / scale
+        except np.linalg.LinAlgError:
+            raise InputError("--method iv: the instruments do not excite every parameter "
+                             "(singular Z^T Phi); use least squares") from None
+        change = float(np.max(np.abs(theta - f.theta) / np.maximum(np.abs(theta), 1e-12)))
+        resid = y - Phi @ theta
+        dof = max(len(y) - len(theta), 1)
+        sigma2 = float(resid @ resid) / dof
+        Minv = np.linalg.inv(M)
+        cov = sigma2 * (Minv @ (Z.T @ Z) @ Minv.T) / np.outer(scale, scale)
+        s = np.linalg.svd(A, compute_uv=False)
+        f = Fit(terms=terms, names=ls.names, theta=theta,
+                stderr=np.sqrt(np.clip(np.diag(cov), 0, None)), cov=cov,
+                rmse=np.sqrt(np.mean(resid.reshape(-1, 3) ** 2, axis=0)), n_samples=len(ds),
+                cond=float(s.max() / s.min()) if s.min() > 0 else math.inf,
+                rank=int(np.linalg.matrix_rank(A)), method="iv")
+        history.append(theta.tolist())
+        if change < tol:
+            converged = True
+            break
+    info = {"iterations": len(history) - 1, "converged": converged, "tol": tol,
+            "controller": ctrl_src, "ls_theta": ls.theta.tolist(),
+            "instrument_rmse": [float(v) for v in np.sqrt(np.mean((sim.q - ds.q) ** 2,
+                                                                   axis=0))]}
+    extra = [] if converged else [
+        f"IV did not reach its fixed point in {iterations} iterations (last relative change "
+        f"{change:.2g} > {tol:g}): estimates may be unreliable"]
+    return _finish(dataclasses.replace(f, info=info), extra)
+
+
+# ---------------------------------------------------------------- one identification
+
+
+def identify(ds: Dataset, cfg: IdentifyConfig, *, test: Dataset | None = None,
+             test_label: str | None = None) -> tuple[Fit, dict]:
+    """Identify ``ds`` as ``cfg`` says: (fit, result record). The record holds the fit, the
+    held-out RMSE (``test``, default the last trajectory or the last 30% of one) and, for
+    least squares, which grey-box terms the data supports."""
+    if cfg.differentiate == "savgol":
+        ds = differentiate(ds, cfg.savgol_window, cfg.savgol_order)
+        if test is not None:
+            test = differentiate(test, cfg.savgol_window, cfg.savgol_order)
+
+    def one(data: Dataset) -> Fit:
+        if cfg.method == "iv":
+            return fit_iv(data, cfg.terms, iterations=cfg.iv_iterations, tol=cfg.iv_tol)
+        return fit(data, cfg.terms, coulomb_deadband=cfg.deadband)
+
+    if test is not None:
+        train, label = ds, test_label or "test file"
+    else:
+        train, test = split_holdout(ds)
+        label = "held-out: " + ("last trajectory" if len(ds.trajectories()) > 1
+                                else "last 30% of samples")
+    f = one(ds)
+    fit_train = f if train is ds else one(train)
+    f = dataclasses.replace(f, test_rmse=evaluate(fit_train, test))
+    result = f.to_dict()
+    result["test"] = label
+    if cfg.method == "ls":
+        result["term_support"] = term_support(train, test, coulomb_deadband=cfg.deadband)
+    return f, result

@@ -44,3 +44,23 @@ def plot_joints(ds: Dataset, fits: dict[str, Fit], out_dir: str | Path, title: s
         axr.grid(alpha=0.3)
         paths.append(save(fig, out_dir / f"joint{j + 1}.png"))
     return paths
+
+
+def identification_figures(ds: Dataset, cfg, f: Fit, out_dir: str | Path,
+                           title: str = "") -> tuple[list[str], dict]:
+    """The figures of one identification (``spinbot identify --plot``): per joint, the rigid,
+    friction and full least-squares models and the configured one (``f``), on the data as
+    ``cfg`` (an IdentifyConfig) prepares it. Returns (figure paths, {model: fit record})."""
+    from spinbot import identify
+
+    if cfg.differentiate == "savgol":
+        ds = identify.differentiate(ds, cfg.savgol_window, cfg.savgol_order)
+    label = f.model if f.method == "ls" else f"{f.model} ({f.method})"
+    fits = {}
+    for name in ("rigid", "friction", "full"):
+        if name == f.model and f.method == "ls":
+            continue
+        fits[name] = identify.fit(ds, name, coulomb_deadband=cfg.deadband)
+    fits[label] = f
+    figures = plot_joints(ds, fits, out_dir, title=title)
+    return figures, {name: fit.to_dict() for name, fit in fits.items()}

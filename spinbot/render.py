@@ -43,3 +43,36 @@ def render_dataset(path: str | os.PathLike, ds: Dataset, model: mujoco.MjModel, 
     info.update(fps=fps, width=width, height=height,
                 render_fps=info["frames"] / max(info["seconds"], 1e-9))
     return info
+
+
+def playback_frames(ds: Dataset, trajectory: int | None = None) -> tuple[np.ndarray, float]:
+    """The joint positions (n, 3) of one trajectory (default: the first) and their period [s],
+    for a viewer playing them in real time."""
+    from robokit.errors import InputError
+
+    traj = ds.trajectories()[0] if trajectory is None else trajectory
+    sel = ds.select(ds.traj == traj)
+    if len(sel) == 0:
+        raise InputError(f"trajectory {traj} is not in the dataset; it has "
+                         f"{', '.join(str(int(k)) for k in ds.trajectories()[:10])}")
+    dt = float(np.median(np.diff(sel.t))) if len(sel) > 1 else 0.002
+    if not (np.isfinite(dt) and dt > 0):
+        dt = 0.002
+    return np.asarray(sel.q, dtype=float), dt
+
+
+def view_dataset(model: mujoco.MjModel, ds: Dataset, *, trajectory: int | None = None,
+                 loop: bool = True, prog: str = "spinbot") -> None:
+    """MuJoCo's interactive viewer on the scene, playing one trajectory in real time."""
+    from robokit.errors import InputError
+
+    try:
+        from robokit.viewer import play
+    except ImportError:  # pragma: no cover - robokit.viewer lands with the viewer work
+        raise InputError(f"the viewer is not available in this installation; use `{prog} "
+                         "render` instead") from None
+    q, dt = playback_frames(ds, trajectory)
+    qpos = np.tile(model.qpos0, (len(q), 1))
+    qpos[:, :3] = q
+    traj = ds.trajectories()[0] if trajectory is None else trajectory
+    play(model, qpos, dt, loop=loop, title=f"{prog}: trajectory {traj}")
