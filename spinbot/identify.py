@@ -711,17 +711,24 @@ def _controller_params(ds: Dataset):
     return read_params(build_model(scene=False)), "the shipped model (no metadata)"
 
 
-def _estimate_overrides(f: Fit, ctrl, ds: Dataset):
-    """ModelOverrides of the plant with the estimated parameters, the controller's gains."""
+def _estimate_overrides(f: Fit, ctrl, ds: Dataset, *, clamp: bool = False):
+    """ModelOverrides of the plant with the estimated parameters, the controller's gains.
+
+    ``clamp``: masses below 1 g and a negative g or dissipative terms are raised to those
+    bounds for the simulation (an instrument only needs to follow the true motion closely,
+    not to be the estimate itself)."""
     from spinbot.model import ModelOverrides
 
     p = f.params()
     m1, m2 = p["m1"], p["m2"]
-    if not (m1 > 0 and m2 > 0 and m1 + m2 > 0):
+    g = p["(m1+m2)g"] / (m1 + m2) if m1 + m2 > 0 else math.nan
+    if clamp:
+        m1, m2 = max(m1, 1e-3), max(m2, 1e-3)
+        g = max(p["(m1+m2)g"] / (m1 + m2), 0.0)
+    if not (m1 > 0 and m2 > 0):
         raise InputError(f"--method iv simulates the estimate, which needs positive masses; "
                          f"the estimate has m1 = {m1:.4g} kg, m2 = {m2:.4g} kg (try another "
                          "model, or least squares)")
-    g = p["(m1+m2)g"] / (m1 + m2)
     if not (math.isfinite(g) and g >= 0):
         raise InputError(f"--method iv needs g >= 0 to simulate the estimate, got {g:.4g}")
     kw = {"m1": m1, "m2": m2, "g": g, "kp": ctrl.kp, "kd": ctrl.kd,
@@ -731,6 +738,14 @@ def _estimate_overrides(f: Fit, ctrl, ds: Dataset):
     if "rotor" in f.terms:
         kw["rotor_inertia"] = max(p["I2"], 0.0)
     return ModelOverrides(**kw)
+
+
+def _nominal_theta(f: Fit, params) -> np.ndarray:
+    """theta of the model a controller was designed for (the metadata's or shipped model)."""
+    value = {"m1": params.m1, "m2": params.m2, "(m1+m2)g": (params.m1 + params.m2) * params.g,
+             "I2": params.rotor_inertia}
+    value.update({f"b{j + 1}": params.damping[j] for j in range(3)})
+    return np.array([value.get(n, 0.0) for n in f.names], dtype=float)
 
 
 def simulate_reference(ds: Dataset, overrides, ctrl) -> Dataset:
@@ -780,9 +795,16 @@ def fit_iv(ds: Dataset, model: str | Sequence[str] = "rigid", *, iterations: int
     scale = np.linalg.norm(Phi, axis=0)
     scale[scale == 0] = 1.0
     A = Phi / scale
-    f, history, converged = ls, [ls.theta.tolist()], False
+    f, start = ls, "least squares"
+    try:
+        _estimate_overrides(ls, ctrl, ds)
+    except InputError:  # least squares is not a physical model: start from the nominal one
+        f, start = dataclasses.replace(ls, theta=_nominal_theta(ls, ctrl)), \
+            f"the nominal model ({ctrl_src}; least squares has m1 = {ls.m1:.3g}, " \
+            f"m2 = {ls.m2:.3g} kg)"
+    history, converged = [f.theta.tolist()], False
     for _ in range(iterations):
-        sim = simulate_reference(ds, _estimate_overrides(f, ctrl, ds), ctrl)
+        sim = simulate_reference(ds, _estimate_overrides(f, ctrl, ds, clamp=True), ctrl)
         Z = features(sim.q, sim.qd, sim.qdd, terms).reshape(-1, len(ls.theta)) / scale
         M = Z.T @ A
         try:
@@ -807,7 +829,7 @@ def fit_iv(ds: Dataset, model: str | Sequence[str] = "rigid", *, iterations: int
             converged = True
             break
     info = {"iterations": len(history) - 1, "converged": converged, "tol": tol,
-            "controller": ctrl_src, "ls_theta": ls.theta.tolist(),
+            "controller": ctrl_src, "start": start, "ls_theta": ls.theta.tolist(),
             "instrument_rmse": [float(v) for v in np.sqrt(np.mean((sim.q - ds.q) ** 2,
                                                                    axis=0))]}
     extra = [] if converged else [

@@ -89,3 +89,101 @@ def test_q3_range_reaching_zero_cli(tmp_path):
 def test_help_has_units():
     r = run_cli("spinbot", "generate", "--help", check=True)
     assert "[kg]" in r.stdout and "[Hz]" in r.stdout and "default" in r.stdout
+
+
+def test_identify_plot_is_a_run_folder_recording_every_option(tmp_path):
+    from robokit.config import cli_fields
+    from spinbot.identify import IdentifyConfig
+
+    out = tmp_path / "run"
+    run_cli("spinbot", "identify", "--course", "--model", "rotor", "--plot", str(out),
+            cwd=tmp_path, check=True)
+    record = json.loads((out / "run.json").read_text())
+    fields = {f.name for f in cli_fields(IdentifyConfig)}
+    assert set(record["configs"]["identify"]) == fields
+    assert record["configs"]["identify"]["model"] == "rotor"
+    assert record["configs"]["input"]["course"] is True
+    assert record["command"][-4:] == ["--model", "rotor", "--plot", str(out)]
+    assert record["versions"]["mujoco"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["figures"] == ["joint1.png", "joint2.png", "joint3.png"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        "joint1.png", "joint2.png", "joint3.png", "run.json", "summary.json"]
+
+
+def test_identify_iv_and_differentiation(tmp_path):
+    data = tmp_path / "d.npz"
+    run_cli("spinbot", "generate", "--out", str(data), "--samples", "2000", "--trajectories", "3",
+            "--noise", "q=5e-4", "--differentiate", "savgol", check=True)
+    ls = json.loads(run_cli("spinbot", "identify", str(data), "--json", check=True).stdout)
+    assert any("use --method iv" in v for v in ls["verdicts"])
+    iv = json.loads(run_cli("spinbot", "identify", str(data), "--method", "iv", "--json",
+                            check=True).stdout)
+    assert iv["method"] == "iv" and iv["info"]["converged"]
+    assert abs(iv["m2"] - 1.5) < abs(ls["m2"] - 1.5)
+    r = run_cli("spinbot", "identify", "--course", "--differentiate", "savgol", check=True)
+    assert "derived by Savitzky-Golay" in r.stdout
+    _bad(run_cli("spinbot", "identify", "--course", "--method", "iv"), "q_des")
+
+
+def test_degenerate_data_strict_json(tmp_path):
+    p = tmp_path / "zeros.txt"
+    p.write_text("\n".join(["0 0 0 0 0"] * 12) + "\n")
+    r = run_cli("spinbot", "identify", str(p), "--json", check=True)
+    assert "NaN" not in r.stdout and "Infinity" not in r.stdout
+    res = json.loads(r.stdout)
+    assert res["g"] is None and res["undefined"]["g"]
+    assert not any(v.startswith("plausible") for v in res["verdicts"])
+    r = run_cli("spinbot", "identify", str(p), check=True)
+    assert "g = undefined" in r.stdout and "plausible" not in r.stdout
+    big = tmp_path / "big.txt"
+    big.write_text("\n".join(["1e300 2e300 3e300 4e300 5e300"] * 12) + "\n")
+    _bad(run_cli("spinbot", "identify", str(big)), "rescale")
+
+
+def test_sharded_generate_and_identify_cli(tmp_path):
+    out = tmp_path / "ds"
+    r = run_cli("spinbot", "generate", "--out", str(out), "--samples", "200", "--trajectories",
+                "4", "--shards", "2", "--seed", "1", check=True)
+    assert "2 Parquet shards" in r.stdout
+    res = json.loads(run_cli("spinbot", "identify", str(out), "--json", check=True).stdout)
+    assert res["n_samples"] == 800 and abs(res["m2"] - 1.5) < 1e-6
+    assert res["test"] == "held-out shards: shard-00001.parquet"
+    _bad(run_cli("spinbot", "generate", "--out", str(out), "--samples", "200",
+                 "--trajectories", "4", "--shards", "2", "--seed", "1"), "--resume")
+    r = run_cli("spinbot", "generate", "--out", str(out), "--samples", "200", "--trajectories",
+                "4", "--shards", "2", "--seed", "1", "--resume", check=True)
+    assert "0 made now, 2 already there" in r.stdout
+
+
+def test_view_without_display_says_render(tmp_path):
+    env_display = {k: v for k, v in __import__("os").environ.items() if k != "DISPLAY"}
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "spinbot", "view", "--course"], env=env_display,
+                       capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    _bad(r, "spinbot render")
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_bench_refuses_zero_repeats():
+    _bad(run_cli("spinbot", "bench", "--repeats", "0"), "repeats")
+
+
+def test_every_option_is_declared_once_on_a_config():
+    from robokit.config import cli_fields
+    from spinbot.cli import BenchConfig, build_parser
+    from spinbot.generation import GenerateConfig
+    from spinbot.identify import IdentifyConfig
+    from spinbot.model import ModelOverrides
+    from spinbot.shards import ShardConfig
+
+    sub = next(a for a in build_parser()._actions if a.dest == "command").choices
+    io = {"help", "out", "path", "course", "test", "plot", "json", "ray", "progress", "index",
+          "loop", "width", "height", "stride", "no_text"}
+    for cmd, configs in (("generate", (GenerateConfig, ModelOverrides, ShardConfig)),
+                         ("identify", (IdentifyConfig,)), ("bench", (BenchConfig,))):
+        dests = {a.dest for a in sub[cmd]._actions} - io
+        fields = {f.name for c in configs for f in cli_fields(c)}
+        assert dests == fields, cmd
