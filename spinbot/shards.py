@@ -44,6 +44,8 @@ FORMAT = "spinbot-shards/1"
 MANIFEST = "manifest.json"
 SIGNAL_COLUMNS = tuple(f"{s}{j}" for s in ("q", "qd", "qdd", "u") for j in (1, 2, 3))
 DESIRED_COLUMNS = tuple(f"{s}{j}" for s in ("q_des", "qd_des") for j in (1, 2, 3))
+#: rows per Parquet row group
+ROW_GROUP = 1 << 18
 #: default shard size when only the folder is given
 DEFAULT_SHARD_SAMPLES = 1 << 20
 #: package versions that must agree for the bytes of a shard to be reproducible
@@ -188,11 +190,14 @@ def make_shard(task: dict) -> dict:
             for chunk in generate(gen):
                 cols = _columns(chunk)
                 cols["trajectory"] = cols["trajectory"] + lo
-                table = pa.table(cols)
-                if writer is None:
-                    writer = pq.ParquetWriter(tmp, table.schema, compression=compression)
-                writer.write_table(table)
+                # row groups of at most ROW_GROUP rows: the Arrow copy of a piece stays small
+                for a in range(0, len(chunk), ROW_GROUP):
+                    table = pa.table({k: v[a : a + ROW_GROUP] for k, v in cols.items()})
+                    if writer is None:
+                        writer = pq.ParquetWriter(tmp, table.schema, compression=compression)
+                    writer.write_table(table)
                 rows += len(chunk)
+                del cols, chunk, table
         finally:
             if writer is not None:
                 writer.close()
