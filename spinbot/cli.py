@@ -120,6 +120,15 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--no-loop", dest="loop", action="store_false",
                    help="play once instead of looping")
 
+    c = sub.add_parser("compare", help="least squares vs IV on synthetic data with position "
+                                       "noise (qd, qdd derived by Savitzky-Golay)")
+    from spinbot.identify import CompareConfig
+
+    add_options(c, CompareConfig)
+    c.add_argument("--json", action="store_true", help="print JSON (every run and the summary)")
+    c.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="progress bar (default: on when stderr is a terminal)")
+
     b = sub.add_parser("bench", help="generation throughput vs bare physics and a Python loop")
     add_options(b, BenchConfig)
     b.add_argument("--json", action="store_true", help="print JSON")
@@ -344,6 +353,32 @@ def _view(a) -> int:
     return 0
 
 
+# ---------------------------------------------------------------- compare
+
+
+def _compare(a) -> int:
+    from robokit.atomic import dumps
+    from spinbot.identify import CompareConfig, compare_methods
+
+    cfg = from_args(CompareConfig, a)
+    r = compare_methods(cfg, progress=hcli.progress_enabled(a.progress))
+    if a.json:
+        print(dumps(r))
+        return 0
+    print(f"LS vs IV: {cfg.seeds} datasets per noise level, {cfg.trajectories} x {cfg.samples} "
+          f"samples, qd and qdd by Savitzky-Golay ({cfg.savgol_window}, {cfg.savgol_order})")
+    print("  |error| in standard errors (mean over seeds; max) and mean |relative error|")
+    print(f"  {'noise':>8} {'method':>6} {'m1':>14} {'m2':>14} {'g':>14}   rel. error m1, m2, g")
+    for s in r["summary"]:
+        for name in ("ls", "iv"):
+            e = s[name]
+            zs = " ".join(f"{m:6.3g} ({x:5.3g})" for m, x in zip(e["mean_abs_z"], e["max_abs_z"],
+                                                                strict=True))
+            rel = ", ".join(f"{100 * v:.2g}%" for v in e["mean_abs_rel_error"])
+            print(f"  {s['noise']:>8.0e} {name:>6} {zs}   {rel}")
+    return 0
+
+
 # ---------------------------------------------------------------- bench
 
 
@@ -376,7 +411,7 @@ def _bench(a) -> int:
 def _main(argv: Sequence[str] | None) -> int:
     a = build_parser().parse_args(argv)
     return {"generate": _generate, "identify": _identify, "render": _render, "view": _view,
-            "bench": _bench}[a.command](a)
+            "compare": _compare, "bench": _bench}[a.command](a)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -870,3 +870,87 @@ def identify(ds: Dataset, cfg: IdentifyConfig, *, test: Dataset | None = None,
     if cfg.method == "ls":
         result["term_support"] = term_support(train, test, coulomb_deadband=cfg.deadband)
     return f, result
+
+
+# ---------------------------------------------------------------- LS against IV
+
+
+def _floats_list(text: str) -> tuple[float, ...]:
+    from robokit.config import floats
+
+    return tuple(floats(text, None, "noise"))
+
+
+@dataclass(frozen=True)
+class CompareConfig:
+    """``spinbot compare``: least squares against IV on synthetic data whose qd, qdd are
+    derived (Savitzky-Golay) from noisy positions."""
+
+    noise: tuple[float, ...] = option((1e-4, 5e-4, 1e-3), parse=_floats_list, unit="m, rad",
+                                      metavar="S1,S2,...", help="position noise levels (std)")
+    seeds: int = option(5, help="datasets (seeds 0..N-1) per noise level")
+    samples: int = option(5000, unit="samples", help="samples per trajectory")
+    trajectories: int = option(4, help="trajectories per dataset")
+    savgol_window: int = option(21, unit="samples", help="Savitzky-Golay window, odd")
+    savgol_order: int = option(3, help="Savitzky-Golay polynomial order")
+
+    def __post_init__(self):
+        if not self.noise or not all(math.isfinite(s) and s >= 0 for s in self.noise):
+            raise InputError(f"noise levels must be finite stds >= 0, got {list(self.noise)}")
+        for name in ("seeds", "samples", "trajectories"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise InputError(f"{name} must be an integer >= 1, got {v!r}")
+        IdentifyConfig(savgol_window=self.savgol_window, savgol_order=self.savgol_order)
+
+
+def compare_methods(cfg: CompareConfig, progress: bool = False) -> dict:
+    """For each noise level and seed: generate, identify by LS and IV, and express the errors
+    of m1, m2 and g in units of each method's own standard errors (|z| = |error| / s.e.; an
+    honest method has |z| mostly below 2 or 3)."""
+    from spinbot.generation import GenerateConfig, generate_dataset
+
+    rows = []
+    total = len(cfg.noise) * cfg.seeds
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, unit="dataset", desc="compare")
+    for sigma in cfg.noise:
+        for seed in range(cfg.seeds):
+            ds = generate_dataset(GenerateConfig(
+                samples=cfg.samples, trajectories=cfg.trajectories, seed=seed,
+                noise={"q": sigma}, differentiate="savgol", savgol_window=cfg.savgol_window,
+                savgol_order=cfg.savgol_order))
+            p = ds.meta["params"]
+            truth = np.array([p["m1"], p["m2"], p["g"]])
+            row = {"noise": sigma, "seed": seed}
+            for name, f in (("ls", fit(ds)), ("iv", fit_iv(ds))):
+                est = np.array([f.m1, f.m2, f.g])
+                se = np.array([f.stderr[0], f.stderr[1], f.g_stderr])
+                err = est - truth
+                row[name] = {"estimate": est.tolist(), "stderr": se.tolist(),
+                             "rel_error": (err / truth).tolist(),
+                             "z": (err / se).tolist(),
+                             "iterations": f.info.get("iterations")}
+            rows.append(row)
+            if bar is not None:
+                bar.update()
+    if bar is not None:
+        bar.close()
+    summary = []
+    for sigma in cfg.noise:
+        sel = [r for r in rows if r["noise"] == sigma]
+        entry = {"noise": sigma}
+        for name in ("ls", "iv"):
+            z = np.abs(np.array([r[name]["z"] for r in sel]))
+            rel = np.abs(np.array([r[name]["rel_error"] for r in sel]))
+            entry[name] = {"mean_abs_z": z.mean(axis=0).tolist(),
+                           "max_abs_z": z.max(axis=0).tolist(),
+                           "mean_abs_rel_error": rel.mean(axis=0).tolist()}
+        summary.append(entry)
+    return {"config": {"noise": list(cfg.noise), "seeds": cfg.seeds, "samples": cfg.samples,
+                       "trajectories": cfg.trajectories, "savgol_window": cfg.savgol_window,
+                       "savgol_order": cfg.savgol_order},
+            "parameters": ["m1", "m2", "g"], "summary": summary, "runs": rows}
