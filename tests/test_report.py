@@ -1,0 +1,192 @@
+"""robolearn report: the one-page homework report, on results written by the real tools.
+
+A small run of the tools (the demo's commands with fewer iterations) fills a results folder;
+the report must answer every question with that run's numbers, be well-formed HTML whose
+images all resolve and that loads nothing from the network, and say so where parts are
+missing."""
+
+import base64
+import html.parser
+import json
+import re
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+from robolearn import report
+
+MAKE_RESULTS = r"""
+import contextlib, io, sys
+from pathlib import Path
+from spinbot.cli import main as spinbot
+from gridworld.cli import main as gridworld
+from thrower.cli import main as thrower
+out = Path(sys.argv[1])
+
+def run(f, *args, stdout=None):
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert f(list(args)) == 0, args
+    if stdout:
+        (out / stdout).parent.mkdir(parents=True, exist_ok=True)
+        (out / stdout).write_text(buf.getvalue())
+
+run(spinbot, "identify", "--course", "--model", "rigid", "--plot", str(out / "spinbot/course"))
+run(gridworld, "plot", "--horizon", "15", "--out", str(out / "gridworld/a_finite_T15"))
+run(gridworld, "horizon", "--state", "9,4", "--json", stdout="gridworld/a_horizon_9_4.json")
+run(gridworld, "plot", "--horizon", "15", "--stochastic", "--out", str(out / "gridworld/d_noisy_T15"))
+run(thrower, "homework", "--out", str(out / "thrower/homework"), "--trials", "2", "--iterations",
+    "3", "--episodes", "5", "--threads", "1", "--no-compare")
+run(thrower, "explore", "--out", str(out / "thrower/exploration"), "--trials", "2",
+    "--iterations", "3", "--episodes", "5", "--threads", "1")
+"""
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("results")
+    subprocess.run([sys.executable, "-c", MAKE_RESULTS, str(out)], check=True, timeout=600)
+    return out
+
+
+def robolearn(*args):
+    return subprocess.run([sys.executable, "-m", "robolearn", *args], capture_output=True,
+                          text=True, timeout=300)
+
+
+class TagChecker(html.parser.HTMLParser):
+    """Every element closed in order; collects img src and link href."""
+
+    VOID = {"meta", "img", "br", "hr", "link", "input"}
+
+    def __init__(self):
+        super().__init__()
+        self.stack, self.src, self.href, self.errors = [], [], [], []
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "img":
+            self.src.append(a.get("src"))
+        if tag == "a":
+            self.href.append(a.get("href"))
+        if tag not in self.VOID:
+            self.stack.append(tag)
+
+    def handle_startendtag(self, tag, attrs):
+        self.handle_starttag(tag, attrs)
+        if tag not in self.VOID:
+            self.stack.pop()
+
+    def handle_endtag(self, tag):
+        if tag in self.VOID:
+            return
+        if not self.stack or self.stack[-1] != tag:
+            self.errors.append(f"unexpected </{tag}> (open: {self.stack[-3:]})")
+        else:
+            self.stack.pop()
+
+
+def check_html(path: Path, embed: bool = False) -> TagChecker:
+    text = path.read_text(encoding="utf-8")
+    assert text.startswith("<!DOCTYPE html>")
+    ET.fromstring(text.split("\n", 1)[1])  # well-formed (XHTML-style: every tag closed)
+    checker = TagChecker()
+    checker.feed(text)
+    checker.close()
+    assert checker.errors == [] and checker.stack == []
+    # self-contained: nothing is fetched from the network (no script, no remote URL)
+    assert "<script" not in text and not re.search(r"(src|href)=\"(https?:)?//", text)
+    for src in checker.src:
+        if embed:
+            assert src.startswith("data:image/png;base64,")
+        else:
+            assert not src.startswith(("data:", "/")) and (path.parent / src).is_file(), src
+    for href in checker.href:
+        assert href.startswith("#") or (path.parent / href).is_file(), href
+    return checker
+
+
+def test_report_answers_every_question_with_this_runs_numbers(results):
+    proc = robolearn("report", str(results))
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == [str(results / "report.html"), str(results / "report.md")]
+    page = check_html(results / "report.html")
+    md = (results / "report.md").read_text()
+    blocks = report.build(results)
+    assert report.answered(blocks) == list(report.QUESTIONS)
+    for q in report.QUESTIONS:  # a heading per question, in both renderings
+        assert re.search(rf"^### {re.escape(q)} ", md, re.M), q
+    assert "Missing" not in md.split("### Check")[0]  # 5.1a-g are complete here
+
+    # the run's own numbers appear: identified parameters with standard errors ...
+    course = json.loads((results / "spinbot/course/summary.json").read_text())
+    for name, d in course["parameters"].items():
+        assert f"| {name} | {report.g(d['value'], 6)} | {report.g(d['stderr'], 3)} |" in md
+    # ... gridworld answers (the noisy action counts, the horizon at which (9,4) changes) ...
+    noisy = json.loads((results / "gridworld/d_noisy_T15/summary.json").read_text())
+    for action, n in noisy["action_counts"].items():
+        assert f"{action} {n}" in md
+    assert "| 11-30 | right |" in md
+    # ... final returns with confidence intervals of every configuration ...
+    hw = json.loads((results / "thrower/homework/summary.json").read_text())
+    for s in hw["configurations"].values():
+        if s["final_mean_return"] is not None:
+            lo, hi = s["final_ci95"]
+            assert f"| {report.g(s['final_mean_return'])} | [{report.g(lo)}, {report.g(hi)}] |" in md
+    ex = json.loads((results / "thrower/exploration/exploration.json").read_text())
+    assert report.g(ex["final_mean_return_parameter"]) in md
+    # ... and the figures of those runs, the same in both files: every spinbot and thrower
+    # figure, each gridworld run's policy
+    shown = sorted(page.src)
+    assert shown == sorted(re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md))
+    pngs = {str(p.relative_to(results)) for folder in ("spinbot", "thrower")
+            for p in (results / folder).rglob("*.png")}
+    pngs |= {str(p.relative_to(results)) for p in results.glob("gridworld/*/policy.png")}
+    assert len(pngs) == 10 and pngs <= set(shown)
+    # parts this small run did not produce say so, they do not fail
+    assert "> **Missing:** gridworld/c_gamma08/summary.json is missing." in md
+
+
+def test_embedded_figures_are_the_files(results, tmp_path):
+    cfg = report.ReportConfig(results=results, embed=True)
+    html_path, _ = report.write(cfg)
+    page = check_html(html_path, embed=True)
+    files = {base64.b64decode(s.split(",", 1)[1]) for s in page.src}
+    assert (results / "spinbot/course/joint2.png").read_bytes() in files
+
+
+def test_missing_results_say_so(tmp_path):
+    proc = robolearn("report", str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    check_html(tmp_path / "report.html")
+    md = (tmp_path / "report.md").read_text()
+    for q in report.QUESTIONS:  # still every question, each part saying what is missing
+        assert f"### {q} " in md
+    for part in ("spinbot/course/summary.json", "results/gridworld is missing",
+                 "thrower/homework/summary.json", "exploration.json is missing"):
+        assert part in md
+    assert "No run.json records" in md
+
+
+def test_unreadable_or_unexpected_files_are_reported_not_fatal(tmp_path):
+    (tmp_path / "spinbot/course").mkdir(parents=True)
+    (tmp_path / "spinbot/course/summary.json").write_text("{not json")
+    (tmp_path / "thrower/homework").mkdir(parents=True)
+    (tmp_path / "thrower/homework/summary.json").write_text('{"configurations": 3}')
+    html_path, md_path = report.write(report.ReportConfig(results=tmp_path))
+    md = md_path.read_text()
+    assert "spinbot/course/summary.json: unreadable" in md
+    assert "5.3 and 5.4: the results are present but not in the expected form" in md
+    check_html(html_path)
+
+
+def test_bad_results_folder_is_one_line_exit_2(tmp_path):
+    proc = robolearn("report", str(tmp_path / "nope"))
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "no such folder" in proc.stderr
+    (tmp_path / "f").write_text("x")
+    proc = robolearn("report", str(tmp_path / "f"))
+    assert proc.returncode == 2 and "is a file" in proc.stderr
