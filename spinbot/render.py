@@ -61,18 +61,22 @@ def playback_frames(ds: Dataset, trajectory: int | None = None) -> tuple[np.ndar
     return np.asarray(sel.q, dtype=float), dt
 
 
-def view_dataset(model: mujoco.MjModel, ds: Dataset, *, trajectory: int | None = None,
-                 loop: bool = True, prog: str = "spinbot") -> None:
-    """MuJoCo's interactive viewer on the scene, playing one trajectory in real time."""
-    from robokit.errors import InputError
-
-    try:
-        from robokit.viewer import play
-    except ImportError:  # pragma: no cover - robokit.viewer lands with the viewer work
-        raise InputError(f"the viewer is not available in this installation; use `{prog} "
-                         "render` instead") from None
+def view_frames(model: mujoco.MjModel, ds: Dataset,
+                trajectory: int | None = None) -> tuple[np.ndarray, float]:
+    """The viewer's frames: qpos (n, nq) of the model along one trajectory, and their period."""
     q, dt = playback_frames(ds, trajectory)
     qpos = np.tile(model.qpos0, (len(q), 1))
     qpos[:, :3] = q
+    return qpos, dt
+
+
+def view_dataset(model: mujoco.MjModel, ds: Dataset, *, trajectory: int | None = None,
+                 loop: bool = True, prog: str = "spinbot") -> int:
+    """MuJoCo's interactive viewer on the scene, playing one trajectory in real time (looping
+    unless ``loop=False``) until the window is closed; without a display an InputError says
+    to use ``<prog> render``."""
+    from robokit.viewer import play
+
+    qpos, dt = view_frames(model, ds, trajectory)
     traj = ds.trajectories()[0] if trajectory is None else trajectory
-    play(model, qpos, dt, loop=loop, title=f"{prog}: trajectory {traj}")
+    return play(model, qpos, dt, loop=loop, title=f"{prog}: trajectory {traj}", prog=prog)

@@ -187,3 +187,22 @@ def test_every_option_is_declared_once_on_a_config():
         dests = {a.dest for a in sub[cmd]._actions} - io
         fields = {f.name for c in configs for f in cli_fields(c)}
         assert dests == fields, cmd
+
+
+def test_view_plays_the_chosen_trajectory_at_its_sample_rate():
+    from spinbot.generation import GenerateConfig, generate_dataset
+    from spinbot.model import build_model
+    from spinbot.render import view_frames
+
+    model = build_model()
+    ds = generate_dataset(GenerateConfig(samples=50, trajectories=3, seed=2))
+    qpos, dt = view_frames(model, ds, trajectory=1)
+    assert qpos.shape == (50, model.nq)
+    assert abs(dt - 0.002) < 1e-12
+    np.testing.assert_array_equal(qpos[:, :3], ds.q[ds.traj == 1])
+    import pytest
+
+    from robokit.errors import InputError
+
+    with pytest.raises(InputError, match="trajectory 7 is not in the dataset"):
+        view_frames(model, ds, trajectory=7)
