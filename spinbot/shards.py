@@ -2,11 +2,11 @@
 
 A sharded dataset is a folder::
 
-    DIR/manifest.json          provenance: model parameters, generator config, shard plan
-                               (trajectories, seeds, rows), checksums, package versions
-    DIR/shard-00000.parquet    one row per sample: t, trajectory, q1..q3, qd1..qd3,
-    DIR/shard-00001.parquet    qdd1..qdd3, u1..u3 and, where recorded, q_des1..3, qd_des1..3
-    ...
+    DIR/manifest.json                 provenance: model parameters, generator config, shard
+                                      plan (trajectories, seeds, rows), checksums, versions
+    DIR/shards/shard-00000.parquet    one row per sample: t, trajectory, q1..q3, qd1..qd3,
+    DIR/shards/shard-00001.parquet    qdd1..qdd3, u1..u3 and, where recorded, q_des1..3,
+    ...                               qd_des1..3
 
 Each shard holds whole trajectories and is simulated from its own seed (``SeedSequence(seed)
 .spawn(shards)``), so a shard depends only on the command, never on where or in which order it
@@ -17,8 +17,8 @@ only the shards that are missing.
 
 Read the shards without this project::
 
-    pandas.read_parquet("DIR")     polars.read_parquet("DIR/*.parquet")
-    ray.data.read_parquet("DIR")
+    pandas.read_parquet("DIR/shards")     polars.read_parquet("DIR/shards/*.parquet")
+    ray.data.read_parquet("DIR/shards")
 """
 
 from __future__ import annotations
@@ -100,8 +100,12 @@ def _shard_seed(seed: int, k: int, n: int) -> int:
     return int(child.generate_state(1, np.uint64)[0] >> np.uint64(1))
 
 
+#: the shards' folder inside the dataset folder (only Parquet files: readers take it whole)
+SHARD_DIR = "shards"
+
+
 def shard_name(k: int) -> str:
-    return f"shard-{k:05d}.parquet"
+    return f"{SHARD_DIR}/shard-{k:05d}.parquet"
 
 
 def plan(gen, shard_cfg: ShardConfig) -> list[dict]:
@@ -212,7 +216,9 @@ def make_shard(task: dict) -> dict:
 
 
 def _sidecar(file: str) -> str:
-    return f".{file}.json"
+    """The record of a written shard, until the manifest holds it (hidden: readers skip it)."""
+    p = Path(file)
+    return str(p.parent / f".{p.name}.json")
 
 
 # ---------------------------------------------------------------- the whole dataset
@@ -356,7 +362,8 @@ def generate_shards(out: str | os.PathLike, gen, shard_cfg: ShardConfig, *,
             old = read_manifest(out)
             _check_same_plan(manifest, old, out)
         else:
-            others = [p.name for p in out.iterdir() if p.name != ".lock"]
+            others = [p.name for p in out.iterdir() if p.name != ".lock"] if out.is_dir() \
+                else []
             if others:
                 raise InputError(f"{out}: folder is not empty and holds no {MANIFEST} "
                                  f"({others[0]}, ...); choose a new or empty folder")
@@ -400,15 +407,15 @@ def select(manifest: dict, names: str | Sequence[str] | None) -> list[str]:
         else [str(p) for p in names]
     out = []
     for p in parts:
+        candidates = (p, f"{SHARD_DIR}/{p}", f"{SHARD_DIR}/{p}.parquet", f"{p}.parquet")
+        hit = next((c for c in candidates if c in files), None)
         if p.isdigit() and int(p) < len(files):
             out.append(files[int(p)])
-        elif p in files:
-            out.append(p)
-        elif p + ".parquet" in files:
-            out.append(p + ".parquet")
+        elif hit is not None:
+            out.append(hit)
         else:
-            raise InputError(f"no shard {p!r}: give indices 0..{len(files) - 1} or file names "
-                             f"like {files[0]}")
+            raise InputError(f"no shard {p!r}: give indices 0..{len(files) - 1} or names "
+                             f"like {Path(files[0]).stem}")
     return list(dict.fromkeys(out))
 
 

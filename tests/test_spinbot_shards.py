@@ -19,7 +19,7 @@ SHARDS = ShardConfig(shards=3)
 
 
 def _bytes(folder):
-    return {p.name: p.read_bytes() for p in sorted(folder.glob("shard-*.parquet"))}
+    return {p.name: p.read_bytes() for p in sorted(folder.glob("shards/shard-*.parquet"))}
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +50,9 @@ def test_shards_hold_the_simulation_of_their_own_seed(made):
     on_disk = json.loads((out / "manifest.json").read_text())
     assert on_disk["model"]["m2"] == 1.5 and on_disk["generator"]["seed"] == 7
     assert on_disk["versions"]["pyarrow"] == pa.__version__
-    assert not list(out.glob(".*"))  # no sidecars, no lock left behind
+    assert not list(out.glob(".*")) + list(out.glob("shards/.*"))  # no sidecars, no lock
+    assert sorted(p.name for p in (out / "shards").iterdir()) == [
+        "shard-00000.parquet", "shard-00001.parquet", "shard-00002.parquet"]
 
 
 def test_streamed_identification_equals_in_memory_fit(made):
@@ -63,14 +65,14 @@ def test_streamed_identification_equals_in_memory_fit(made):
         np.testing.assert_allclose(whole.theta, ref.theta, rtol=1e-10)
         np.testing.assert_allclose(whole.stderr, ref.stderr, rtol=1e-8)
         np.testing.assert_allclose(whole.rmse, ref.rmse, rtol=1e-10)
-        assert test_files == ["shard-00002.parquet"]
+        assert test_files == ["shards/shard-00002.parquet"]
         held = ds.traj >= 3
         ref_train = identify.fit(ds.select(~held), model, coulomb_deadband=deadband)
         np.testing.assert_allclose(train.theta, ref_train.theta, rtol=1e-10)
         np.testing.assert_allclose(test_rmse, identify.evaluate(ref_train, ds.select(held)),
                                    rtol=1e-9)
     _, _, _, named = shards.fit_shards(out, IdentifyConfig(), test="0,shard-00001")
-    assert named == ["shard-00000.parquet", "shard-00001.parquet"]
+    assert named == ["shards/shard-00000.parquet", "shards/shard-00001.parquet"]
     with pytest.raises(InputError, match="no shard"):
         shards.fit_shards(out, IdentifyConfig(), test="7")
 
@@ -85,17 +87,18 @@ def test_resume_after_an_interruption_makes_only_the_missing_shards(made, tmp_pa
 
     with pytest.raises(KeyboardInterrupt):
         shards.generate_shards(out, GEN, SHARDS, mapper=interrupted)
-    assert sorted(p.name for p in out.glob("shard-*")) == ["shard-00000.parquet"]
+    assert sorted(p.name for p in out.glob("shards/*.parquet")) == ["shard-00000.parquet"]
     assert not json.loads((out / "manifest.json").read_text())["complete"]
-    first = (out / "shard-00000.parquet").stat().st_mtime_ns
+    first = (out / "shards/shard-00000.parquet").stat().st_mtime_ns
     with pytest.raises(InputError, match="--resume"):
         shards.generate_shards(out, GEN, SHARDS)  # nothing is silently overwritten
     seen = []
     man = shards.generate_shards(out, GEN, ShardConfig(shards=3, resume=True),
                                  mapper=lambda fn, ts: [seen.append(t) or fn(t) for t in ts])
-    assert [t["entry"]["file"] for t in seen] == ["shard-00001.parquet", "shard-00002.parquet"]
-    assert man["made_now"] == ["shard-00001.parquet", "shard-00002.parquet"]
-    assert (out / "shard-00000.parquet").stat().st_mtime_ns == first
+    rest = ["shards/shard-00001.parquet", "shards/shard-00002.parquet"]
+    assert [t["entry"]["file"] for t in seen] == rest
+    assert man["made_now"] == rest
+    assert (out / "shards/shard-00000.parquet").stat().st_mtime_ns == first
     assert _bytes(out) == _bytes(ref_out)  # byte-identical to an uninterrupted run
     again = shards.generate_shards(out, GEN, ShardConfig(shards=3, resume=True))
     assert again["made_now"] == []
@@ -107,13 +110,13 @@ def test_resume_accepts_a_whole_shard_written_before_it_was_recorded(made, tmp_p
 
     def killed_between_renames(fn, tasks):
         fn(tasks[0])
-        (out / ".shard-00000.parquet.json").unlink()  # the shard exists, its record does not
+        (out / "shards/.shard-00000.parquet.json").unlink()  # the shard exists, its record does not
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
         shards.generate_shards(out, GEN, SHARDS, mapper=killed_between_renames)
     man = shards.generate_shards(out, GEN, ShardConfig(shards=3, resume=True))
-    assert man["made_now"] == ["shard-00001.parquet", "shard-00002.parquet"]
+    assert man["made_now"] == ["shards/shard-00001.parquet", "shards/shard-00002.parquet"]
     assert _bytes(out) == _bytes(ref_out)
 
 
@@ -129,10 +132,10 @@ def test_resume_refuses_a_changed_shard_or_a_different_command(made, tmp_path):
                                ShardConfig(shards=3, resume=True))
     with pytest.raises(InputError, match="shard plan"):
         shards.generate_shards(out, GEN, ShardConfig(shards=5, resume=True))
-    (out / "shard-00001.parquet").write_bytes(b"not the shard")
+    (out / "shards/shard-00001.parquet").write_bytes(b"not the shard")
     with pytest.raises(InputError, match="does not match its checksum"):
         shards.generate_shards(out, GEN, ShardConfig(shards=3, resume=True))
-    assert (out / "shard-00001.parquet").read_bytes() == b"not the shard"  # left for the user
+    assert (out / "shards/shard-00001.parquet").read_bytes() == b"not the shard"  # kept
 
 
 def test_refuses_a_folder_that_is_not_a_dataset_and_bad_plans(tmp_path):
@@ -145,3 +148,12 @@ def test_refuses_a_folder_that_is_not_a_dataset_and_bad_plans(tmp_path):
     with pytest.raises(InputError, match="not both"):
         ShardConfig(shards=2, shard_samples=100)
     assert len(shards.plan(GEN, ShardConfig(shard_samples=700))) == 3  # 2 trajectories each
+
+
+def test_pandas_and_polars_read_the_shards_folder(made):
+    out, man = made
+    pd = pytest.importorskip("pandas")
+    df = pd.read_parquet(out / "shards")
+    assert len(df) == man["rows"] and set(df["trajectory"]) == set(range(5))
+    pl = pytest.importorskip("polars")
+    assert pl.read_parquet(str(out / "shards" / "*.parquet")).height == man["rows"]
