@@ -177,6 +177,13 @@ def _generate_shards(a, gen, shard_cfg, progress: bool) -> int:
     return 0
 
 
+def _task_name(task: dict) -> str:
+    """A shard task by its file, in Ray's failure messages."""
+    if "entry" in task:
+        return task["entry"]["file"]
+    return Path(task.get("path", "?")).name
+
+
 class _ray_mapper:
     """``map(fn, items)`` on Ray through robokit.cluster, or None (run here)."""
 
@@ -193,8 +200,8 @@ class _ray_mapper:
                              "hw5-robot-learning[cluster]") from None
         self._ctx = cluster.session(None if self.address == "local" else self.address)
         self._ctx.__enter__()
-        return lambda fn, items: cluster.map_ordered(fn, items, num_cpus=1,
-                                                     desc=f"{self.what} (ray)")
+        return lambda fn, items: cluster.map_ordered(
+            fn, items, num_cpus=1, desc=f"{self.what} (ray)", name=_task_name)
 
     def __exit__(self, *exc):
         if self._ctx is not None:

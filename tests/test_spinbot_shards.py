@@ -157,3 +157,31 @@ def test_pandas_and_polars_read_the_shards_folder(made):
     assert len(df) == man["rows"] and set(df["trajectory"]) == set(range(5))
     pl = pytest.importorskip("polars")
     assert pl.read_parquet(str(out / "shards" / "*.parquet")).height == man["rows"]
+
+
+@pytest.fixture(scope="module")
+def ray_session():
+    pytest.importorskip("ray")
+    from robokit import cluster
+
+    with cluster.session(num_cpus=2) as s:  # reuses the test session's Ray when one runs
+        yield s
+
+
+def _on_ray(fn, tasks):
+    from robokit import cluster
+
+    return cluster.map_ordered(fn, tasks, num_cpus=1)
+
+
+def test_shards_made_on_ray_are_byte_identical_to_local_ones(made, ray_session, tmp_path):
+    ref_out, ref_man = made
+    out = tmp_path / "ds"
+    man = shards.generate_shards(out, GEN, SHARDS, mapper=_on_ray, threads=1)
+    assert _bytes(out) == _bytes(ref_out)
+    assert [s["sha256"] for s in man["shards"]] == [s["sha256"] for s in ref_man["shards"]]
+    cfg = IdentifyConfig(model="friction")
+    local = shards.fit_shards(ref_out, cfg)
+    remote = shards.fit_shards(out, cfg, mapper=_on_ray)
+    np.testing.assert_allclose(remote[0].theta, local[0].theta, rtol=1e-12)
+    np.testing.assert_allclose(remote[2], local[2], rtol=1e-12)
