@@ -32,12 +32,47 @@ W . . O D . . O D .
 """
 
 
+_SKIP = str.maketrans("", "", " \t\r")
+_VALID = np.zeros(256, dtype=bool)
+_VALID[[ord(c) for c in SYMBOLS]] = True
+
+
 def parse_map(text: str, source: str = "<map>") -> np.ndarray:
     """Parse map text into a (rows, cols) array of one-character symbols.
 
     Raises InputError naming the line and column of an unknown symbol, and rejecting empty or
     ragged maps.
     """
+    grid = _parse_fast(text)
+    if grid is not None:
+        return grid
+    return _parse_checked(text, source)
+
+
+def _parse_fast(text: str) -> np.ndarray | None:
+    """The common case in whole-array operations (a 1000 x 1000 map in milliseconds); None
+    when the text has anything unusual, which :func:`_parse_checked` then reports."""
+    rows = [ln.translate(_SKIP) for ln in text.splitlines() if not ln.lstrip().startswith("#")]
+    while rows and not rows[-1]:
+        rows.pop()
+    first = next((i for i, r in enumerate(rows) if r), None)
+    if first is None:
+        return None
+    rows = rows[first:]
+    width = len(rows[0])
+    if any(len(r) != width for r in rows):
+        return None  # ragged, or a blank line inside the map
+    try:
+        data = "".join(rows).encode("ascii")
+    except UnicodeEncodeError:
+        return None
+    codes = np.frombuffer(data, dtype=np.uint8)
+    if not _VALID[codes].all():
+        return None
+    return codes.view("S1").astype("<U1").reshape(len(rows), width)
+
+
+def _parse_checked(text: str, source: str) -> np.ndarray:
     rows, first_len, first_line = [], None, None
     for lineno, raw in enumerate(text.splitlines(), 1):
         if raw.lstrip().startswith("#"):
@@ -76,13 +111,19 @@ def load_map(path: str | os.PathLike | None) -> np.ndarray:
     """The apartment (``None``) or a map file."""
     if path is None:
         return parse_map(APARTMENT, "apartment")
+    from gridworld import memory
+
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: no such map file")
+    # parsing holds the text, its cells and the (rows, cols) grid: about 10 bytes per byte
+    memory.check(10 * path.stat().st_size, f"reading the map {path}")
     try:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
         raise InputError(f"{path}: not a text file ({exc.reason})") from exc
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read the map ({exc.strerror})") from exc
     return parse_map(text, str(path))
 
 
@@ -95,10 +136,18 @@ def reward_grid(grid: np.ndarray, rewards: dict | None = None) -> np.ndarray:
         if not np.isfinite(v):
             raise InputError(f"reward of {k!r} must be finite, got {v}")
         table[k] = float(v)
-    out = np.zeros(grid.shape)
+    codes = np.zeros(256)
     for sym, r in table.items():
-        out[grid == sym] = r
-    return out
+        codes[ord(sym)] = r
+    grid = np.asarray(grid)
+    if grid.dtype.kind != "U" or grid.dtype.itemsize != 4:
+        grid = grid.astype("<U1")
+    cp = grid.view(np.uint32)  # one-character strings are UCS-4 code points
+    valid = (cp < 256) & _VALID[np.minimum(cp, 255)]
+    if not valid.all():
+        bad = str(grid[tuple(np.argwhere(~valid)[0])])
+        raise InputError(f"unknown symbol {bad!r} in the map; valid: {' '.join(SYMBOLS)}")
+    return codes[cp]
 
 
 def random_map(rows: int, cols: int, rng: np.random.Generator) -> np.ndarray:

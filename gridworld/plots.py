@@ -1,40 +1,106 @@
-"""Figures: the map, policy arrows over it, value heatmap and 3D mesh, finite-horizon panels."""
+"""Figures: the map, policy arrows over it, value heatmap and 3D mesh, finite-horizon panels.
+
+Figures are bounded whatever the map: at most :data:`MAX_INCHES` per side at 120 dpi, cell
+letters, arrows and per-cell labels only while cells are large enough to read, grids larger
+than the figure's pixels shown every k-th cell (said in the title), the mesh at most
+:data:`MESH_CELLS` per side.
+"""
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 from matplotlib.colors import ListedColormap, SymLogNorm
+from matplotlib.patches import Patch
+from matplotlib.ticker import FuncFormatter, MaxNLocator
 
-from gridworld.mdp import ARROWS
+from gridworld.mdp import ACTIONS, ARROWS
+from robokit.atomic import write_json
 from robokit.plotting import Figure, figure, save, subplots
 
 COLORS = {".": "#f4f4f4", "O": "#d62728", "D": "#8c564b", "W": "#1f77b4", "C": "#ff7f0e",
           "T": "#2ca02c"}
+ACTION_COLORS = ("#1f77b4", "#2ca02c", "#d62728", "#9467bd", "#7f7f7f")  # down .. stay
 _ORDER = list(COLORS)
+#: largest figure side, inches (120 dpi: 1,680 pixels)
+MAX_INCHES = 14.0
+#: inches per cell while cells are small in number
+CELL_INCHES = 0.7
+#: cells per side above which a grid is shown every k-th cell
+MAX_SHOWN = 600
+#: per-cell letters, arrows and tick labels only up to this many cells per side
+DETAIL_CELLS = 60
+MESH_CELLS = 60
 
 
-def draw_map(ax, grid: np.ndarray, letters: bool = True) -> None:
-    idx = np.vectorize(_ORDER.index)(grid)
-    ax.imshow(idx, cmap=ListedColormap([COLORS[s] for s in _ORDER]), vmin=-0.5,
-              vmax=len(_ORDER) - 0.5, interpolation="nearest")
-    rows, cols = grid.shape
-    if letters and rows * cols <= 2500:
-        for r in range(rows):
-            for c in range(cols):
-                if grid[r, c] != ".":
-                    ax.text(c + 0.32, r - 0.28, grid[r, c], fontsize=7, ha="center", va="center",
-                            color="white", fontweight="bold")
-    ax.set_xticks(range(cols), [str(c + 1) for c in range(cols)], fontsize=7)
-    ax.set_yticks(range(rows), [str(r + 1) for r in range(rows)], fontsize=7)
+def _stride(shape: tuple[int, int], limit: int) -> int:
+    return max(1, -(-max(shape) // limit))
+
+
+def _figsize(shape: tuple[int, int], extra_w: float, extra_h: float) -> tuple[float, float]:
+    rows, cols = shape
+    cell = min(CELL_INCHES, MAX_INCHES / max(rows, cols))
+    w = min(MAX_INCHES, max(3.0, cell * cols)) + extra_w
+    h = min(MAX_INCHES, max(2.0, cell * rows)) + extra_h
+    return w, h
+
+
+def _axes_ticks(ax, shape: tuple[int, int], k: int = 1) -> None:
+    """1-based row and column labels; all of them on small maps, a few on large ones."""
+    rows, cols = shape
+    one_based = FuncFormatter(lambda x, _: f"{int(round(x * k)) + 1}")
+    for axis, n in ((ax.xaxis, cols), (ax.yaxis, rows)):
+        if n <= 30 and k == 1:
+            axis.set_ticks(range(n))
+        else:
+            axis.set_major_locator(MaxNLocator(8, integer=True))
+        axis.set_major_formatter(one_based)
+        axis.set_tick_params(labelsize=7)
     ax.set_xlabel("column")
     ax.set_ylabel("row")
 
 
-def draw_policy(ax, policy: np.ndarray, ties: np.ndarray | None = None) -> None:
-    """Arrows per cell; a dot for stay; a ring around cells with several optimal actions."""
+def _show(ax, image: np.ndarray, **kwargs):
+    """imshow with an aspect that keeps extreme maps (1 x 2001) visible."""
+    rows, cols = image.shape[:2]
+    aspect = "equal" if max(rows, cols) <= 20 * min(rows, cols) else "auto"
+    return ax.imshow(image, aspect=aspect, interpolation="nearest", **kwargs)
+
+
+def draw_map(ax, grid: np.ndarray, letters: bool = True) -> int:
+    """The map's symbols in colour; returns the stride k (every k-th cell shown)."""
+    k = _stride(grid.shape, MAX_SHOWN)
+    shown = grid[::k, ::k]
+    lut = {s: i for i, s in enumerate(_ORDER)}
+    idx = np.zeros(shown.shape, dtype=np.int8)
+    for s, i in lut.items():
+        idx[shown == s] = i
+    _show(ax, idx, cmap=ListedColormap([COLORS[s] for s in _ORDER]), vmin=-0.5,
+          vmax=len(_ORDER) - 0.5)
+    rows, cols = shown.shape
+    if letters and k == 1 and max(rows, cols) <= DETAIL_CELLS and rows * cols <= 2500:
+        for r, c in np.argwhere(shown != "."):
+            ax.text(c + 0.32, r - 0.28, shown[r, c], fontsize=7, ha="center", va="center",
+                    color="white", fontweight="bold")
+    _axes_ticks(ax, grid.shape, k)
+    return k
+
+
+def draw_policy(ax, policy: np.ndarray, ties: np.ndarray | None = None) -> int:
+    """Arrows per cell, a dot for stay, a square around ties; on large maps an image of the
+    action per cell with a legend. Returns the stride k."""
     rows, cols = policy.shape
+    if max(rows, cols) > DETAIL_CELLS:
+        k = _stride(policy.shape, MAX_SHOWN)
+        _show(ax, policy[::k, ::k], cmap=ListedColormap(ACTION_COLORS), vmin=-0.5,
+              vmax=len(ACTIONS) - 0.5, alpha=0.85)
+        ax.legend(handles=[Patch(color=c, label=a) for a, c in zip(ACTIONS, ACTION_COLORS,
+                                                                   strict=True)],
+                  fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+        return k
     rr, cc = np.mgrid[0:rows, 0:cols]
     d = np.array([ARROWS[int(a)] for a in policy.ravel()]).reshape(rows, cols, 2)
     move = policy != 4
@@ -45,14 +111,23 @@ def draw_policy(ax, policy: np.ndarray, ties: np.ndarray | None = None) -> None:
     if ties is not None and np.any(ties > 1):
         t = ties > 1
         ax.plot(cc[t], rr[t], "s", mfc="none", mec="#9467bd", ms=14, mew=1.2)
+    return 1
+
+
+def _every(k: int) -> str:
+    return f" (every {k}th cell shown)" if k > 1 else ""
 
 
 def policy_figure(grid, policy, values=None, ties=None, title="") -> Figure:
-    fig, ax = subplots(figsize=(0.7 * grid.shape[1] + 2, 0.7 * grid.shape[0] + 1))
-    draw_map(ax, grid)
-    draw_policy(ax, policy, ties)
-    ax.set_title(title + ("  (square: tie between actions)" if ties is not None and
-                          np.any(ties > 1) else ""), fontsize=9)
+    fig, ax = subplots(figsize=_figsize(grid.shape, 2, 1))
+    big = max(grid.shape) > DETAIL_CELLS
+    k = 1 if big else draw_map(ax, grid)
+    k = max(k, draw_policy(ax, policy, ties))
+    if big:
+        _axes_ticks(ax, grid.shape, k)
+    tied = ties is not None and np.any(ties > 1) and not big
+    ax.set_title(title + ("  (square: tie between actions)" if tied else "") + _every(k),
+                 fontsize=9)
     return fig
 
 
@@ -62,15 +137,16 @@ def _norm(values):
 
 
 def value_heatmap(grid, values, title="") -> Figure:
-    fig, ax = subplots(figsize=(0.7 * grid.shape[1] + 3, 0.7 * grid.shape[0] + 1))
-    im = ax.imshow(values, cmap="RdYlGn", norm=_norm(values), interpolation="nearest")
+    fig, ax = subplots(figsize=_figsize(grid.shape, 3, 1))
+    k = _stride(values.shape, MAX_SHOWN)
+    shown = values[::k, ::k]
+    im = _show(ax, shown, cmap="RdYlGn", norm=_norm(values))
     if values.size <= 400:
         for (r, c), v in np.ndenumerate(values):
             ax.text(c, r, f"{v:.3g}", ha="center", va="center", fontsize=5.5)
     fig.colorbar(im, ax=ax, label="value (symlog)")
-    ax.set_xticks(range(grid.shape[1]), [str(c + 1) for c in range(grid.shape[1])], fontsize=7)
-    ax.set_yticks(range(grid.shape[0]), [str(r + 1) for r in range(grid.shape[0])], fontsize=7)
-    ax.set_title(title, fontsize=9)
+    _axes_ticks(ax, grid.shape, k)
+    ax.set_title(title + _every(k), fontsize=9)
     return fig
 
 
@@ -78,27 +154,40 @@ def value_mesh(values, title="") -> Figure:
     """The homework's mesh plot of the value function (symlog-scaled z)."""
     fig = figure(figsize=(7, 5))
     ax = fig.add_subplot(projection="3d")
-    rows, cols = values.shape
-    cc, rr = np.meshgrid(np.arange(1, cols + 1), np.arange(1, rows + 1))
-    z = np.sign(values) * np.log10(1 + np.abs(values))
-    ax.plot_surface(cc, rr, z, cmap="RdYlGn", edgecolor="k", linewidth=0.3)
+    k = _stride(values.shape, MESH_CELLS)
+    shown = values[::k, ::k]
+    rows, cols = shown.shape
+    cc, rr = np.meshgrid(np.arange(cols) * k + 1, np.arange(rows) * k + 1)
+    z = np.sign(shown) * np.log10(1 + np.abs(shown))
+    ax.plot_surface(cc, rr, z, cmap="RdYlGn", edgecolor="k" if k == 1 else "none",
+                    linewidth=0.3)
     ax.set_xlabel("column")
     ax.set_ylabel("row")
     ax.set_zlabel("sign(V) log10(1+|V|)")
     ax.invert_yaxis()
-    ax.set_title(title, fontsize=9)
+    ax.set_title(title + _every(k), fontsize=9)
     return fig
 
 
-def horizon_panel(grid, result, steps: list[int], title="") -> Figure:
-    """Policies at several numbers of steps left, one panel each."""
+def horizon_panel(grid, policies: dict[int, np.ndarray], title="") -> Figure:
+    """Policies at several numbers of steps left, one panel each (``policies``: steps left ->
+    (rows, cols) policy)."""
+    steps = sorted(policies)
     n = len(steps)
     cols = min(n, 4)
     rows = int(np.ceil(n / cols))
-    fig, axes = subplots(rows, cols, figsize=(4.2 * cols, 3.8 * rows), squeeze=False)
+    w, h = _figsize(grid.shape, 0, 0)
+    scale = min(4.2 / w, 3.8 / h)
+    fig, axes = subplots(rows, cols, figsize=(w * scale * cols + 0.5, h * scale * rows + 0.8),
+                         squeeze=False)
     for ax, k in zip(axes.ravel(), steps, strict=False):
-        draw_map(ax, grid, letters=False)
-        draw_policy(ax, result.policy[k].reshape(grid.shape))
+        big = max(grid.shape) > DETAIL_CELLS
+        stride = 1 if big else draw_map(ax, grid, letters=False)
+        stride = max(stride, draw_policy(ax, policies[k]))
+        if big:
+            _axes_ticks(ax, grid.shape, stride)
+            if k != steps[-1]:
+                ax.get_legend().remove()
         ax.set_title(f"{k} steps left", fontsize=9)
     for ax in axes.ravel()[n:]:
         ax.axis("off")
@@ -106,8 +195,17 @@ def horizon_panel(grid, result, steps: list[int], title="") -> Figure:
     return fig
 
 
-def write_all(out_dir: str | Path, grid, values, policy, ties=None, finite=None,
-              label="") -> list[str]:
+def draw_map_fig(grid) -> Figure:
+    fig, ax = subplots(figsize=_figsize(grid.shape, 2, 1))
+    k = draw_map(ax, grid)
+    ax.set_title("map: O danger, D dirt, W water, C cat, T toy" + _every(k), fontsize=9)
+    return fig
+
+
+def write_figures(out_dir: str | Path, grid, values, policy, ties=None, panels=None,
+                  label="") -> list[str]:
+    """Write map.png, policy.png, values.png, values_mesh.png (and policy_steps.png for
+    ``panels``) into ``out_dir``; returns their paths."""
     out = Path(out_dir)
     paths = [
         save(draw_map_fig(grid), out / "map.png"),
@@ -115,15 +213,36 @@ def write_all(out_dir: str | Path, grid, values, policy, ties=None, finite=None,
         save(value_heatmap(grid, values, f"values {label}"), out / "values.png"),
         save(value_mesh(values, f"values {label}"), out / "values_mesh.png"),
     ]
-    if finite is not None and finite.horizon > 1:
-        ks = sorted({int(k) for k in np.linspace(2, finite.horizon, min(8, finite.horizon - 1))})
-        paths.append(save(horizon_panel(grid, finite, ks, f"policy over steps left {label}"),
+    if panels:
+        paths.append(save(horizon_panel(grid, panels, f"policy over steps left {label}"),
                           out / "policy_steps.png"))
     return paths
 
 
-def draw_map_fig(grid) -> Figure:
-    fig, ax = subplots(figsize=(0.7 * grid.shape[1] + 2, 0.7 * grid.shape[0] + 1))
-    draw_map(ax, grid)
-    ax.set_title("map: O danger, D dirt, W water, C cat, T toy", fontsize=9)
-    return fig
+def write_all(folder: str | Path, sol) -> list[str]:
+    """The figures and ``summary.json`` of a :class:`gridworld.problem.Solution` in
+    ``folder``; returns the file names written."""
+    from gridworld import report
+
+    label = f"({sol.config.label})" + (" noisy" if sol.model.stochastic else "")
+    paths = write_figures(folder, sol.grid, sol.values, sol.policy, sol.n_optimal,
+                          sol.panels or None, label)
+    names = [Path(p).name for p in paths]
+    fits = sol.shape[0] * sol.shape[1] <= report.JSON_MAX_CELLS
+    summary = report.summary(sol, grids=fits)
+    summary["figures"] = names
+    write_json(Path(folder) / "summary.json", summary)
+    return [*names, "summary.json"]
+
+
+@contextlib.contextmanager
+def run(out: Path | None, model, config, command: list[str] | None) -> Iterator[Path | None]:
+    """The run folder ``out`` (None: no folder): a temporary folder replacing ``out`` as a
+    whole on success, with run.json recording every config field, versions and the command."""
+    if out is None:
+        yield None
+        return
+    from robokit.runfolder import run_folder
+
+    with run_folder(out, configs={"model": model, "solve": config}, command=command) as tmp:
+        yield Path(tmp)

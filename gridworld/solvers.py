@@ -21,7 +21,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from gridworld.mdp import GridMDP
+from gridworld import memory
+from gridworld.mdp import FusedBackup, GridMDP, PaddedGrid
 from robokit.errors import InputError
 
 TIE_TOL = 1e-9
@@ -32,62 +33,133 @@ def greedy(q: np.ndarray, tie_tol: float = TIE_TOL, count: bool = True
            ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
     """Greedy policy (S,) from Q (A, S) by the tie rule, the number of optimal actions (S,)
     (None unless ``count``), and the values max_a Q (S,)."""
-    q_ord = q[list(TIE_ORDER)]
-    best = q_ord.max(axis=0)
-    tol = tie_tol * max(1.0, float(np.abs(best).max(initial=0.0)))
-    optimal = q_ord >= best - tol
-    pi = np.asarray(TIE_ORDER, dtype=np.int8)[np.argmax(optimal, axis=0)]
-    n = optimal.sum(axis=0).astype(np.int8) if count else None
+    best = np.max(q, axis=0) if q.shape[1] < 4096 else _row_max(q)
+    lo, hi = float(best.min(initial=0.0)), float(best.max(initial=0.0))
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise InputError("values overflowed to infinity: rewards times the horizon (or "
+                         "divided by 1 - gamma) must stay below 1e300 in magnitude")
+    threshold = best - tie_tol * max(1.0, -lo, hi)
+    pi = np.empty(q.shape[1], dtype=np.int8)
+    n = np.zeros(q.shape[1], dtype=np.int8) if count else None
+    optimal = np.empty(q.shape[1], dtype=bool)
+    for a in reversed(TIE_ORDER):  # the first optimal action in TIE_ORDER is written last
+        np.greater_equal(q[a], threshold, out=optimal)
+        np.copyto(pi, a, where=optimal)
+        if n is not None:
+            n += optimal
     return pi, n, best
 
 
-@dataclass
-class FiniteResult:
-    """values[k] and policy[k] for k = 0..T steps left (index 0 unused, all zeros)."""
+def _row_max(q: np.ndarray) -> np.ndarray:
+    """max over axis 0 row by row (contiguous passes; much faster than a strided reduce)."""
+    best = q[0].copy()
+    for row in q[1:]:
+        np.maximum(best, row, out=best)
+    return best
 
-    values: np.ndarray  # (T+1, S)
-    policy: np.ndarray  # (T+1, S) int8
-    n_optimal: np.ndarray  # (T+1, S)
+
+@dataclass(frozen=True)
+class FiniteResult:
+    """Values, greedy policy and number of optimal actions with k steps left, for the kept
+    ``steps`` (ascending): ``values[i]`` belongs to ``steps[i]``. :meth:`at` looks a step up."""
+
+    steps: tuple[int, ...]
+    values: np.ndarray  # (len(steps), S)
+    policy: np.ndarray  # (len(steps), S) int8
+    n_optimal: np.ndarray  # (len(steps), S) int8
     horizon: int
-    steps_left: int | None = None  # set when only the last step was kept
+
+    def index(self, k: int | None = None) -> int:
+        k = self.horizon if k is None else k
+        if k not in self.steps:
+            kept = (f"1..{self.horizon}" if len(self.steps) == self.horizon
+                    else ", ".join(map(str, self.steps)))
+            raise InputError(f"steps left must be one of the kept steps ({kept}), got {k}")
+        return self.steps.index(k)
 
     def at(self, k: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-        k = self.horizon if k is None else k
-        if not 1 <= k <= self.horizon:
-            raise InputError(f"steps left must be in 1..{self.horizon}, got {k}")
-        return self.values[k], self.policy[k]
+        """(values, policy) with k steps left (default: T), each (S,)."""
+        i = self.index(k)
+        return self.values[i], self.policy[i]
+
+
+def finite_horizon_bytes(n_states: int, n_kept: int, itemsize: int = 8) -> int:
+    """Memory of :func:`finite_horizon`: the kept steps plus the working grids (two padded
+    value grids, three scratch grids, and the (A, S) table at a kept step)."""
+    return n_kept * n_states * (itemsize + 2) + n_states * itemsize * (5 + 5 + 5) + 2 * n_states
 
 
 def finite_horizon(mdp: GridMDP, horizon: int = 15, tie_tol: float = TIE_TOL,
-                   keep_all: bool = True) -> FiniteResult:
+                   keep_all: bool = True, *, keep=None, progress: bool = False) -> FiniteResult:
     """Finite-horizon value iteration (backward induction) for T = ``horizon`` rewards.
 
-    ``keep_all=False`` keeps only the last step (T steps left) and computes the policy there
-    alone: O(S) memory instead of O(T S).
+    Values and policies are kept at the steps left in ``keep`` (default: every step when
+    ``keep_all``, else T only): O(S) memory per kept step, O(S) working memory, whatever T.
+    Between kept steps a step is the fused backup of :class:`gridworld.mdp.FusedBackup`;
+    at a kept step the (A, S) table gives the policy and the ties.
     """
-    if horizon < 1:
-        raise InputError(f"horizon must be >= 1, got {horizon}")
+    if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
+        raise InputError(f"horizon must be an integer >= 1, got {horizon!r}")
+    horizon = int(horizon)
+    _check_tie_tol(tie_tol)
+    if keep is None:
+        steps = tuple(range(1, horizon + 1)) if keep_all else (horizon,)
+    else:
+        steps = tuple(sorted({int(k) for k in keep}))
+        bad = [k for k in steps if not 1 <= k <= horizon]
+        if bad or not steps:
+            raise InputError(f"steps left to keep must be in 1..{horizon}, got {list(keep)}")
     s = mdp.n_states
-    rows = horizon + 1 if keep_all else 2
-    values = np.zeros((rows, s), dtype=mdp.rewards.dtype)
-    policy = np.full((rows, s), 4, dtype=np.int8)
-    n_opt = np.full((rows, s), mdp.n_actions, dtype=np.int8)
-    v = mdp.rewards.copy()
-    values[1] = v
+    memory.check(finite_horizon_bytes(s, len(steps), mdp.rewards.itemsize),
+                 f"finite horizon T = {horizon} on {mdp.shape[0]} x {mdp.shape[1]} cells, "
+                 f"keeping {len(steps)} steps")
+    values = np.empty((len(steps), s), dtype=mdp.rewards.dtype)
+    policy = np.empty((len(steps), s), dtype=np.int8)
+    n_opt = np.empty((len(steps), s), dtype=np.int8)
+    r2 = mdp.rewards.reshape(mdp.shape)
+    pads = (PaddedGrid(mdp.shape, r2.dtype), PaddedGrid(mdp.shape, r2.dtype))
+    fused = FusedBackup(mdp)
+    pads[0].inner[...] = r2  # V_1 = r: with one step left no action matters
+    kept = iter(enumerate(steps))
+    nxt_keep = next(kept, None)
+    if nxt_keep[1] == 1:
+        values[0], policy[0], n_opt[0] = mdp.rewards, 4, mdp.n_actions
+        nxt_keep = next(kept, None)
+    bar = _progress(progress, horizon - 1, "backward induction")
     for k in range(2, horizon + 1):
-        q = mdp.expected(v)
-        q += mdp.rewards
-        if keep_all or k == horizon:
+        cur, new = pads[k % 2], pads[(k + 1) % 2]
+        cur.fill_border()
+        if nxt_keep is not None and nxt_keep[1] == k:
+            q = mdp.expected_padded(cur)
+            q += mdp.rewards
             pi, n, v = greedy(q, tie_tol)
-            i = k if keep_all else 1
+            del q
+            i = nxt_keep[0]
             values[i], policy[i], n_opt[i] = v, pi, n
+            new.inner[...] = v.reshape(mdp.shape)
+            nxt_keep = next(kept, None)
         else:
-            v = q.max(axis=0)
-    if not keep_all:  # only T steps left, stored at index 1
-        out = FiniteResult(values, policy, n_opt, 1)
-        out.steps_left = horizon
-        return out
-    return FiniteResult(values, policy, n_opt, horizon)
+            fused.max_expected(cur, new.inner)
+            new.inner += r2
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    return FiniteResult(steps, values, policy, n_opt, horizon)
+
+
+def _progress(enabled: bool, total: int, desc: str):
+    if not enabled or total < 1:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="step", leave=False, mininterval=0.5)
+
+
+def _check_tie_tol(tie_tol: float) -> None:
+    if (isinstance(tie_tol, bool) or not isinstance(tie_tol, (int, float, np.floating))
+            or not (math.isfinite(tie_tol) and 0 <= tie_tol < 1)):
+        raise InputError(f"tie tolerance must be a number in [0, 1), got {tie_tol!r}")
 
 
 @dataclass
@@ -99,32 +171,84 @@ class DiscountedResult:
     residual: float  # final Bellman residual max_s |T V - V|
     method: str
     info: dict = field(default_factory=dict)
+    converged: bool = True  # False: stopped at the iteration cap (see ``info["reason"]``)
 
 
 def _check_gamma(gamma: float) -> None:
-    if not (math.isfinite(gamma) and 0 <= gamma < 1):
-        raise InputError(f"gamma must be in [0, 1), got {gamma}")
+    if (isinstance(gamma, bool) or not isinstance(gamma, (int, float, np.floating))
+            or not (math.isfinite(gamma) and 0 <= gamma < 1)):
+        raise InputError(f"gamma must be a number in [0, 1), got {gamma!r}")
+
+
+def _check_count(value, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise InputError(f"{name} must be an integer >= 1, got {value!r}")
+    return int(value)
+
+
+def discounted_bytes(n_states: int, method: str, itemsize: int = 8) -> int:
+    """Estimated peak memory of a discounted solver on ``n_states`` cells."""
+    table = 2 * 5 * n_states * itemsize + 3 * n_states  # (A, S) table, its reordered copy
+    if method == "value":
+        return 6 * n_states * itemsize + table
+    if method == "qlearning":
+        return 5 * n_states * (4 * itemsize + 2 * 8) + table
+    # the sparse P_pi (COO, CSR, CSC: 4 outcomes per state) and, exact, the LU factors of a
+    # 2-D grid Laplacian-like matrix (fill-in about 8 log2(S) entries per column, 12 B each)
+    sparse = 3 * 4 * n_states * (itemsize + 8)
+    lu = 8 * max(1.0, math.log2(n_states)) * 12 * n_states if method == "policy" else 0
+    return int(sparse + lu + table)
 
 
 def bellman_residual(mdp: GridMDP, v: np.ndarray, gamma: float) -> float:
-    return float(np.abs(mdp.rewards + gamma * mdp.expected(v).max(axis=0) - v).max())
+    return float(np.abs(mdp.rewards + gamma * mdp.backup(v) - v).max())
 
 
 def value_iteration(mdp: GridMDP, gamma: float = 0.8, tol: float = 1e-8,
-                    max_iter: int = 100_000, tie_tol: float = TIE_TOL) -> DiscountedResult:
-    """Discounted value iteration until the Bellman residual is below ``tol`` (sup norm)."""
+                    max_iter: int = 100_000, tie_tol: float = TIE_TOL, *,
+                    progress: bool = False) -> DiscountedResult:
+    """Discounted value iteration until the sup-norm change is below ``tol``, at most
+    ``max_iter`` sweeps; ``converged`` says which of the two ended it."""
     _check_gamma(gamma)
-    v = mdp.rewards.copy()
-    residual, it = math.inf, 0
+    if isinstance(tol, bool) or not isinstance(tol, (int, float, np.floating)) or not (
+            math.isfinite(tol) and tol > 0):
+        raise InputError(f"tol must be a finite number > 0, got {tol!r}")
+    max_iter = _check_count(max_iter, "max_iter")
+    _check_tie_tol(tie_tol)
+    memory.check(discounted_bytes(mdp.n_states, "value", mdp.rewards.itemsize),
+                 f"value iteration on {mdp.shape[0]} x {mdp.shape[1]} cells")
+    r2 = mdp.rewards.reshape(mdp.shape)
+    pads = (PaddedGrid(mdp.shape, r2.dtype), PaddedGrid(mdp.shape, r2.dtype))
+    fused = FusedBackup(mdp)
+    diff = np.empty(mdp.shape, dtype=r2.dtype)
+    pads[0].inner[...] = r2
+    residual, it, cur = math.inf, 0, pads[0]
+    bar = _progress(progress, max_iter, "value iteration")
     for it in range(1, max_iter + 1):
-        v_new = mdp.rewards + gamma * mdp.expected(v).max(axis=0)
-        residual = float(np.abs(v_new - v).max())
-        v = v_new
+        cur, new = pads[(it + 1) % 2], pads[it % 2]
+        cur.fill_border()
+        fused.max_expected(cur, new.inner)
+        new.inner *= gamma
+        new.inner += r2
+        np.subtract(new.inner, cur.inner, out=diff)
+        residual = float(np.abs(diff, out=diff).max())
+        cur = new
+        if bar is not None:
+            bar.update(1)
         if residual < tol:
             break
-    q = mdp.rewards + gamma * mdp.expected(v)
+    if bar is not None:
+        bar.close()
+    converged = residual < tol
+    v = cur.inner.reshape(-1).copy()
+    q = mdp.expected(v)
+    q *= gamma
+    q += mdp.rewards
     pi, n, _ = greedy(q, tie_tol)
-    return DiscountedResult(v, pi, n, it, bellman_residual(mdp, v, gamma), "value")
+    info = {} if converged else {"reason": (
+        f"stopped at the iteration cap ({max_iter}) with change {residual:.3g} >= tol {tol:g}")}
+    return DiscountedResult(v, pi, n, it, bellman_residual(mdp, v, gamma), "value", info,
+                            converged)
 
 
 def transition_matrix(mdp: GridMDP, policy: np.ndarray) -> sp.csr_matrix:
@@ -156,8 +280,16 @@ def evaluate_policy(mdp: GridMDP, policy: np.ndarray, gamma: float, *, exact: bo
 
 def policy_iteration(mdp: GridMDP, gamma: float = 0.8, *, exact: bool = True,
                      max_iter: int = 1000, tie_tol: float = TIE_TOL) -> DiscountedResult:
-    """Howard's policy iteration; stops when the greedy policy no longer changes."""
+    """Howard's policy iteration; stops when the greedy policy no longer changes (converged)
+    or after ``max_iter`` improvements (not converged)."""
     _check_gamma(gamma)
+    max_iter = _check_count(max_iter, "max_iter")
+    _check_tie_tol(tie_tol)
+    method = "policy" + ("" if exact else "-iterative")
+    memory.check(discounted_bytes(mdp.n_states, method, mdp.rewards.itemsize),
+                 f"policy iteration on {mdp.shape[0]} x {mdp.shape[1]} cells",
+                 "value iteration needs far less")
+    converged = False
     policy = np.full(mdp.n_states, 4, dtype=np.int8)
     it = 0
     for it in range(1, max_iter + 1):
@@ -169,13 +301,16 @@ def policy_iteration(mdp: GridMDP, gamma: float = 0.8, *, exact: bool = True,
         still = q[policy, np.arange(mdp.n_states)] >= best - tol
         new = np.where(still, policy, new).astype(np.int8)
         if np.array_equal(new, policy):
+            converged = True
             break
         policy = new
     v = evaluate_policy(mdp, policy, gamma, exact=exact)
     q = mdp.rewards + gamma * mdp.expected(v)
     pi, n, _ = greedy(q, tie_tol)
-    return DiscountedResult(v, pi, n, it, bellman_residual(mdp, v, gamma),
-                            "policy" + ("" if exact else "-iterative"))
+    info = {} if converged else {
+        "reason": f"the policy still changed after the iteration cap ({max_iter})"}
+    return DiscountedResult(v, pi, n, it, bellman_residual(mdp, v, gamma), method, info,
+                            converged)
 
 
 def q_learning(mdp: GridMDP, gamma: float = 0.8, *, rng: np.random.Generator,
@@ -188,6 +323,12 @@ def q_learning(mdp: GridMDP, gamma: float = 0.8, *, rng: np.random.Generator,
     Only sampled transitions are used, never the probabilities.
     """
     _check_gamma(gamma)
+    sweeps = _check_count(sweeps, "sweeps")
+    _check_tie_tol(tie_tol)
+    if not isinstance(rng, np.random.Generator):
+        raise InputError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    memory.check(discounted_bytes(mdp.n_states, "qlearning", 8),
+                 f"Q-learning on {mdp.shape[0]} x {mdp.shape[1]} cells")
     a_count, s_count = mdp.n_actions, mdp.n_states
     q = np.zeros((a_count, s_count))
     states = np.tile(np.arange(s_count), a_count)

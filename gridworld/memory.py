@@ -1,0 +1,53 @@
+"""Memory estimates, checked against the machine before large arrays are allocated."""
+
+from __future__ import annotations
+
+import os
+
+from robokit.errors import InputError
+
+#: the part of the available memory one command may plan to use
+FRACTION = 0.8
+
+
+def available_bytes() -> int:
+    """Memory available to new allocations now (Linux: MemAvailable), else physical memory."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (OSError, ValueError, AttributeError):
+        return 2**63 - 1
+
+
+def fmt_bytes(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if abs(n) < 1024 or unit == "PiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.3g} {unit}"
+        n /= 1024
+    raise AssertionError  # pragma: no cover
+
+
+def check(needed: float, what: str, hint: str = "") -> None:
+    """Refuse (InputError) work whose estimated memory does not fit what this machine has."""
+    have = available_bytes()
+    if needed > FRACTION * have:
+        raise InputError(f"{what} needs about {fmt_bytes(needed)} of memory; this machine has "
+                         f"{fmt_bytes(have)} available" + (f" ({hint})" if hint else ""))
+
+
+def peak_rss_bytes() -> int | None:
+    """The process's peak resident memory so far (None where unknown)."""
+    try:
+        import resource
+        import sys
+
+        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        return rss if sys.platform == "darwin" else rss * 1024
+    except (ImportError, OSError):  # pragma: no cover
+        return None
