@@ -77,7 +77,7 @@ def _finish(sol) -> int:
 
 
 def _cmd_solve(a, command: list[str]) -> int:
-    from gridworld import plots, problem, report
+    from gridworld import problem, report
     from gridworld.config import OutputConfig
 
     model, cfg = _configs(a)
@@ -87,10 +87,12 @@ def _cmd_solve(a, command: list[str]) -> int:
         report.check_json_size(m.shape, "--json")
     if out.out is not None:
         report.check_output_file(out.out, m.shape)
-    with plots.run(out.plot, model, cfg, command) as folder:
+    with report.run_folder(out.plot, model, cfg, command) as folder:
         sol = problem.solve(model, cfg, m=m, panels=folder is not None,
                             progress=hcli.progress_enabled())
         if folder is not None:
+            from gridworld import plots
+
             plots.write_all(folder, sol)
     if out.out is not None:
         report.write(out.out, sol, {"command": command})
@@ -99,12 +101,12 @@ def _cmd_solve(a, command: list[str]) -> int:
 
 
 def _cmd_plot(a, command: list[str]) -> int:
-    from gridworld import plots, problem
+    from gridworld import plots, problem, report
     from gridworld.config import PlotConfig
 
     model, cfg = _configs(a)
     out = from_args(PlotConfig, a)
-    with plots.run(out.out, model, cfg, command) as folder:
+    with report.run_folder(out.out, model, cfg, command) as folder:
         sol = problem.solve(model, cfg, panels=True, progress=hcli.progress_enabled())
         names = plots.write_all(folder, sol)
     for name in names:

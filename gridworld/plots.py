@@ -8,8 +8,6 @@ than the figure's pixels shown every k-th cell (said in the title), the mesh at 
 
 from __future__ import annotations
 
-import contextlib
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -36,8 +34,13 @@ DETAIL_CELLS = 60
 MESH_CELLS = 60
 
 
-def _stride(shape: tuple[int, int], limit: int) -> int:
-    return max(1, -(-max(shape) // limit))
+def _stride(shape: tuple[int, int], limit: int) -> tuple[int, int]:
+    """Every k-th row and every k-th column so that at most ``limit`` of each are shown."""
+    return max(1, -(-shape[0] // limit)), max(1, -(-shape[1] // limit))
+
+
+def _sub(a: np.ndarray, k: tuple[int, int]) -> np.ndarray:
+    return a[::k[0], ::k[1]]
 
 
 def _figsize(shape: tuple[int, int], extra_w: float, extra_h: float) -> tuple[float, float]:
@@ -48,16 +51,14 @@ def _figsize(shape: tuple[int, int], extra_w: float, extra_h: float) -> tuple[fl
     return w, h
 
 
-def _axes_ticks(ax, shape: tuple[int, int], k: int = 1) -> None:
+def _axes_ticks(ax, shape: tuple[int, int], k: tuple[int, int] = (1, 1)) -> None:
     """1-based row and column labels; all of them on small maps, a few on large ones."""
-    rows, cols = shape
-    one_based = FuncFormatter(lambda x, _: f"{int(round(x * k)) + 1}")
-    for axis, n in ((ax.xaxis, cols), (ax.yaxis, rows)):
-        if n <= 30 and k == 1:
+    for axis, n, ki in ((ax.xaxis, shape[1], k[1]), (ax.yaxis, shape[0], k[0])):
+        if n <= 30 and ki == 1:
             axis.set_ticks(range(n))
         else:
             axis.set_major_locator(MaxNLocator(8, integer=True))
-        axis.set_major_formatter(one_based)
+        axis.set_major_formatter(FuncFormatter(lambda x, _, ki=ki: f"{int(round(x * ki)) + 1}"))
         axis.set_tick_params(labelsize=7)
     ax.set_xlabel("column")
     ax.set_ylabel("row")
@@ -70,10 +71,10 @@ def _show(ax, image: np.ndarray, **kwargs):
     return ax.imshow(image, aspect=aspect, interpolation="nearest", **kwargs)
 
 
-def draw_map(ax, grid: np.ndarray, letters: bool = True) -> int:
-    """The map's symbols in colour; returns the stride k (every k-th cell shown)."""
+def draw_map(ax, grid: np.ndarray, letters: bool = True) -> tuple[int, int]:
+    """The map's symbols in colour; returns the strides (every k-th row, column shown)."""
     k = _stride(grid.shape, MAX_SHOWN)
-    shown = grid[::k, ::k]
+    shown = _sub(grid, k)
     lut = {s: i for i, s in enumerate(_ORDER)}
     idx = np.zeros(shown.shape, dtype=np.int8)
     for s, i in lut.items():
@@ -81,7 +82,7 @@ def draw_map(ax, grid: np.ndarray, letters: bool = True) -> int:
     _show(ax, idx, cmap=ListedColormap([COLORS[s] for s in _ORDER]), vmin=-0.5,
           vmax=len(_ORDER) - 0.5)
     rows, cols = shown.shape
-    if letters and k == 1 and max(rows, cols) <= DETAIL_CELLS and rows * cols <= 2500:
+    if letters and k == (1, 1) and max(rows, cols) <= DETAIL_CELLS and rows * cols <= 2500:
         for r, c in np.argwhere(shown != "."):
             ax.text(c + 0.32, r - 0.28, shown[r, c], fontsize=7, ha="center", va="center",
                     color="white", fontweight="bold")
@@ -89,13 +90,13 @@ def draw_map(ax, grid: np.ndarray, letters: bool = True) -> int:
     return k
 
 
-def draw_policy(ax, policy: np.ndarray, ties: np.ndarray | None = None) -> int:
+def draw_policy(ax, policy: np.ndarray, ties: np.ndarray | None = None) -> tuple[int, int]:
     """Arrows per cell, a dot for stay, a square around ties; on large maps an image of the
-    action per cell with a legend. Returns the stride k."""
+    action per cell with a legend. Returns the strides."""
     rows, cols = policy.shape
     if max(rows, cols) > DETAIL_CELLS:
         k = _stride(policy.shape, MAX_SHOWN)
-        _show(ax, policy[::k, ::k], cmap=ListedColormap(ACTION_COLORS), vmin=-0.5,
+        _show(ax, _sub(policy, k), cmap=ListedColormap(ACTION_COLORS), vmin=-0.5,
               vmax=len(ACTIONS) - 0.5, alpha=0.85)
         ax.legend(handles=[Patch(color=c, label=a) for a, c in zip(ACTIONS, ACTION_COLORS,
                                                                    strict=True)],
@@ -111,18 +112,20 @@ def draw_policy(ax, policy: np.ndarray, ties: np.ndarray | None = None) -> int:
     if ties is not None and np.any(ties > 1):
         t = ties > 1
         ax.plot(cc[t], rr[t], "s", mfc="none", mec="#9467bd", ms=14, mew=1.2)
-    return 1
+    return 1, 1
 
 
-def _every(k: int) -> str:
-    return f" (every {k}th cell shown)" if k > 1 else ""
+def _every(k: tuple[int, int]) -> str:
+    parts = [f"1 {name} in {n}" for name, n in (("row", k[0]), ("column", k[1])) if n > 1]
+    return f" ({', '.join(parts)} shown)" if parts else ""
 
 
 def policy_figure(grid, policy, values=None, ties=None, title="") -> Figure:
     fig, ax = subplots(figsize=_figsize(grid.shape, 2, 1))
     big = max(grid.shape) > DETAIL_CELLS
-    k = 1 if big else draw_map(ax, grid)
-    k = max(k, draw_policy(ax, policy, ties))
+    if not big:
+        draw_map(ax, grid)
+    k = draw_policy(ax, policy, ties)
     if big:
         _axes_ticks(ax, grid.shape, k)
     tied = ties is not None and np.any(ties > 1) and not big
@@ -139,7 +142,7 @@ def _norm(values):
 def value_heatmap(grid, values, title="") -> Figure:
     fig, ax = subplots(figsize=_figsize(grid.shape, 3, 1))
     k = _stride(values.shape, MAX_SHOWN)
-    shown = values[::k, ::k]
+    shown = _sub(values, k)
     im = _show(ax, shown, cmap="RdYlGn", norm=_norm(values))
     if values.size <= 400:
         for (r, c), v in np.ndenumerate(values):
@@ -155,11 +158,11 @@ def value_mesh(values, title="") -> Figure:
     fig = figure(figsize=(7, 5))
     ax = fig.add_subplot(projection="3d")
     k = _stride(values.shape, MESH_CELLS)
-    shown = values[::k, ::k]
+    shown = _sub(values, k)
     rows, cols = shown.shape
-    cc, rr = np.meshgrid(np.arange(cols) * k + 1, np.arange(rows) * k + 1)
+    cc, rr = np.meshgrid(np.arange(cols) * k[1] + 1, np.arange(rows) * k[0] + 1)
     z = np.sign(shown) * np.log10(1 + np.abs(shown))
-    ax.plot_surface(cc, rr, z, cmap="RdYlGn", edgecolor="k" if k == 1 else "none",
+    ax.plot_surface(cc, rr, z, cmap="RdYlGn", edgecolor="k" if k == (1, 1) else "none",
                     linewidth=0.3)
     ax.set_xlabel("column")
     ax.set_ylabel("row")
@@ -182,8 +185,9 @@ def horizon_panel(grid, policies: dict[int, np.ndarray], title="") -> Figure:
                          squeeze=False)
     for ax, k in zip(axes.ravel(), steps, strict=False):
         big = max(grid.shape) > DETAIL_CELLS
-        stride = 1 if big else draw_map(ax, grid, letters=False)
-        stride = max(stride, draw_policy(ax, policies[k]))
+        if not big:
+            draw_map(ax, grid, letters=False)
+        stride = draw_policy(ax, policies[k])
         if big:
             _axes_ticks(ax, grid.shape, stride)
             if k != steps[-1]:
@@ -233,16 +237,3 @@ def write_all(folder: str | Path, sol) -> list[str]:
     summary["figures"] = names
     write_json(Path(folder) / "summary.json", summary)
     return [*names, "summary.json"]
-
-
-@contextlib.contextmanager
-def run(out: Path | None, model, config, command: list[str] | None) -> Iterator[Path | None]:
-    """The run folder ``out`` (None: no folder): a temporary folder replacing ``out`` as a
-    whole on success, with run.json recording every config field, versions and the command."""
-    if out is None:
-        yield None
-        return
-    from robokit.runfolder import run_folder
-
-    with run_folder(out, configs={"model": model, "solve": config}, command=command) as tmp:
-        yield Path(tmp)

@@ -6,6 +6,8 @@ summary (action counts, value range, ties, the best cell) and their grids go to 
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -149,5 +151,21 @@ def write(path: Path, sol: Solution, provenance: dict | None = None) -> Path:
     return path
 
 
-__all__ = ["ARROW_TEXT", "action_counts", "check_output_file", "dumps", "settings", "strict",
+@contextlib.contextmanager
+def run_folder(out: Path | None, model, config, command: list[str] | None
+               ) -> Iterator[Path | None]:
+    """The run folder ``out`` (None: no folder): a temporary folder that replaces ``out`` as a
+    whole on success, with run.json recording every config field, versions and the command
+    (:func:`robokit.runfolder.run_folder`; the location is checked before the work)."""
+    if out is None:
+        yield None
+        return
+    from robokit import runfolder
+
+    with runfolder.run_folder(out, configs={"model": model, "solve": config},
+                              command=command) as tmp:
+        yield Path(tmp)
+
+
+__all__ = ["ARROW_TEXT", "action_counts", "check_output_file", "dumps", "run_folder", "settings", "strict",
            "summary", "text", "write"]

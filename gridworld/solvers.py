@@ -18,8 +18,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from gridworld import memory
 from gridworld.mdp import FusedBackup, GridMDP, PaddedGrid
@@ -251,8 +249,10 @@ def value_iteration(mdp: GridMDP, gamma: float = 0.8, tol: float = 1e-8,
                             converged)
 
 
-def transition_matrix(mdp: GridMDP, policy: np.ndarray) -> sp.csr_matrix:
-    """Sparse P_pi (S x S) of a deterministic policy."""
+def transition_matrix(mdp: GridMDP, policy: np.ndarray):
+    """Sparse P_pi (S x S, ``scipy.sparse.csr_matrix``) of a deterministic policy."""
+    import scipy.sparse as sp
+
     s = np.arange(mdp.n_states)
     k = mdp.prob.shape[1]
     rows = np.repeat(s[None, :], k, axis=0).ravel()
@@ -265,6 +265,9 @@ def evaluate_policy(mdp: GridMDP, policy: np.ndarray, gamma: float, *, exact: bo
                     tol: float = 1e-10, max_iter: int = 100_000) -> np.ndarray:
     """V_pi: exact by a sparse linear solve of (I - gamma P_pi) V = r, or iteratively."""
     if exact:
+        import scipy.sparse as sp
+        import scipy.sparse.linalg as spla
+
         a = sp.identity(mdp.n_states, format="csc") - gamma * transition_matrix(mdp, policy).tocsc()
         return spla.spsolve(a, mdp.rewards)
     v = mdp.rewards.copy()
