@@ -32,13 +32,11 @@ def bench_bytes(size: int, horizon: int) -> int:
             + s * (20 + 5 * 8 + 8))  # gather bound: targets, gathered (5, S), max
 
 
-def _best(fn, repeats: int) -> float:
-    best = np.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+def _seconds(fn) -> float:
+    """Wall time of one call."""
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
 
 
 def run(cfg: BenchConfig) -> dict:
@@ -75,18 +73,18 @@ def run(cfg: BenchConfig) -> dict:
     def solve():
         state["res"] = solvers.finite_horizon(m, cfg.horizon, keep_all=False)
 
-    t = {k: np.inf for k in ("parse", "build", "solve", "summary", "gather", "stencil")}
-    for _ in range(cfg.repeats):
-        t["parse"] = min(t["parse"], _best(lambda: maps.parse_map(text), 1))
-        t["build"] = min(t["build"], _best(lambda: mdp.build(grid, noise=model.noise), 1))
-        t["solve"] = min(t["solve"], _best(solve, 1))
-        t["gather"] = min(t["gather"], _best(gather, 1))
-        t["stencil"] = min(t["stencil"], _best(stencil, 1))
+    timed = {"parse": lambda: maps.parse_map(text),
+             "build": lambda: mdp.build(grid, noise=model.noise),
+             "solve": solve, "gather": gather, "stencil": stencil}
+    t = {k: np.inf for k in timed}
+    for _ in range(cfg.repeats):  # interleaved: machine load affects every step alike
+        for k, fn in timed.items():
+            t[k] = min(t[k], _seconds(fn))
     res = state["res"]
     v, pi = res.at(cfg.horizon)
     sol = Solution(model, solve_cfg, m, v.reshape(m.shape), pi.reshape(m.shape),
                    res.n_optimal[0].reshape(m.shape), steps_left=cfg.horizon)
-    t["summary"] = _best(lambda: report.text(sol), cfg.repeats)
+    t["summary"] = min(_seconds(lambda: report.text(sol)) for _ in range(cfg.repeats))
 
     tracemalloc.start()
     try:

@@ -30,36 +30,28 @@ def _add_rewards(p) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from gridworld.config import (
-        BenchConfig,
-        HorizonConfig,
-        ModelConfig,
-        OutputConfig,
-        PlotConfig,
-        SolveConfig,
-    )
+    from gridworld import config as c
 
     p = hcli.Parser(prog=PROG, description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    def command(name, text, *configs, **kw):
-        c = sub.add_parser(name, help=text, description=text)
+    def command(name, text, *configs):
+        parser = sub.add_parser(name, help=text, description=text)
         for cls, only in configs:
-            group = c.add_argument_group(cls.__doc__.split("\n")[0].rstrip("."))
+            group = parser.add_argument_group(cls.__doc__.split("\n")[0].rstrip("."))
             add_options(group, cls, only=only)
-            if cls is ModelConfig:
+            if cls is c.ModelConfig:
                 _add_rewards(group)
-        return c
 
-    model = (ModelConfig, None)
+    model, json_only = (c.ModelConfig, None), ("json",)
     command("solve", "solve one MDP; print the policy and values (a summary for large maps)",
-            model, (SolveConfig, None), (OutputConfig, None))
+            model, (c.SolveConfig, None), (c.OutputConfig, None))
     command("plot", "solve and write the figures (map, policy, values, mesh) to a run folder",
-            model, (SolveConfig, None), (PlotConfig, None))
+            model, (c.SolveConfig, None), (c.PlotConfig, None))
     command("horizon", "the action in one state for every horizon 1..max (5.2a)", model,
-            (HorizonConfig, None), (OutputConfig, ("json",)))
+            (c.HorizonConfig, None), (c.OutputConfig, json_only))
     command("bench", "the solve pipeline on a large random noisy map, against bare bounds",
-            (BenchConfig, None), (OutputConfig, ("json",)))
+            (c.BenchConfig, None), (c.OutputConfig, json_only))
     return p
 
 

@@ -146,9 +146,10 @@ class GridMDP:
                 q[a] = mv
             return out
         side = q[4]  # scratch until the end
+        stay_term = v * n.stay if n.stay else None
         for (a1, m1), (a2, m2), (s1, s2) in (((0, down), (2, up), (left, right)),
                                              ((1, right), (3, left), (down, up))):
-            _slips(s1, s2, v, n, side)
+            _slips(s1, s2, stay_term, n, side)
             np.multiply(m1, n.intended, out=q[a1])
             q[a1] += side
             np.multiply(m2, n.intended, out=q[a2])
@@ -194,47 +195,68 @@ class PaddedGrid:
         return b[2:, 1:-1], b[1:-1, 2:], b[:-2, 1:-1], b[1:-1, :-2]  # down, right, up, left
 
 
+#: cells per block of the fused backup: its few scratch arrays stay in the CPU's cache
+BLOCK_CELLS = 1 << 14
+
+
 class FusedBackup:
     """The fused backup max_a E[v(s')] of the homework's noise model with scratch buffers.
 
     Down and up share their slips (left/right) and no-move term, so
     max(Q_down, Q_up) = p_i max(v_down, v_up) + p_p (v_left + v_right) + p_s v, and the same
-    for left/right: two maxima and two sums of shifted views instead of the (A, S) table."""
+    for left/right: two maxima and two sums of shifted views instead of the (A, S) table.
+    The grid is swept in blocks of rows (about :data:`BLOCK_CELLS` cells) so that the
+    intermediate arrays stay in cache instead of streaming through memory."""
 
-    def __init__(self, mdp: GridMDP):
+    def __init__(self, mdp: GridMDP, block_cells: int = BLOCK_CELLS):
         self.mdp = mdp
-        shape, dtype = mdp.shape, mdp.rewards.dtype
-        self.t = [np.empty(shape, dtype=dtype) for _ in range(3)]
+        rows, cols = mdp.shape
+        self.block = max(1, min(rows, block_cells // cols))
+        self.t = [np.empty((self.block, cols), dtype=mdp.rewards.dtype) for _ in range(4)]
 
-    def max_expected(self, pad: PaddedGrid, out: np.ndarray) -> np.ndarray:
+    def max_expected(self, pad: PaddedGrid, out: np.ndarray, scale: float | None = None,
+                     add: np.ndarray | None = None) -> np.ndarray:
         """``out`` (rows, cols) = max_a E[v(s') | s, a] of the values in ``pad`` (border
-        filled); equal, bit for bit, to the maximum over :meth:`GridMDP.expected_padded`
-        (rounding is monotone, so p_i max(x, y) + c = max(p_i x + c, p_i y + c) exactly)."""
-        down, right, up, left = pad.moves()
-        v = pad.inner
-        t1, t2, t3 = self.t
-        n = self.mdp.noise
-        if n is None:
-            np.maximum(down, up, out=t1)
-            np.maximum(left, right, out=t2)
-            np.maximum(t1, t2, out=t1)
-            return np.maximum(t1, v, out=out)
-        np.maximum(down, up, out=t1)  # vertical moves: the better intended move
-        t1 *= n.intended
-        t1 += _slips(left, right, v, n, t3)
-        np.maximum(left, right, out=t2)  # horizontal moves
-        t2 *= n.intended
-        t2 += _slips(down, up, v, n, t3)
-        np.maximum(t1, t2, out=t1)
-        return np.maximum(t1, v, out=out)  # stay
+        filled), times ``scale``, plus ``add`` (rows, cols) where given. The maximum equals,
+        bit for bit, the maximum over :meth:`GridMDP.expected_padded` (rounding is monotone,
+        so p_i max(x, y) + c = max(p_i x + c, p_i y + c) exactly)."""
+        b, n = pad.buf, self.mdp.noise
+        rows = out.shape[0]
+        for r0 in range(0, rows, self.block):
+            r1 = min(rows, r0 + self.block)
+            t1, t2, t3, sv = (t[:r1 - r0] for t in self.t)
+            down, up = b[r0 + 2:r1 + 2, 1:-1], b[r0:r1, 1:-1]
+            right, left, v = b[r0 + 1:r1 + 1, 2:], b[r0 + 1:r1 + 1, :-2], b[r0 + 1:r1 + 1, 1:-1]
+            o = out[r0:r1]
+            if n is None:
+                np.maximum(down, up, out=t1)
+                np.maximum(left, right, out=t2)
+                np.maximum(t1, t2, out=t1)
+            else:
+                np.maximum(down, up, out=t1)  # vertical moves: the better intended move
+                t1 *= n.intended
+                stay_term = np.multiply(v, n.stay, out=sv) if n.stay else None
+                t1 += _slips(left, right, stay_term, n, t3)
+                np.maximum(left, right, out=t2)  # horizontal moves
+                t2 *= n.intended
+                t2 += _slips(down, up, stay_term, n, t3)
+                np.maximum(t1, t2, out=t1)
+            np.maximum(t1, v, out=o)  # stay
+            if scale is not None:
+                o *= scale
+            if add is not None:
+                o += add[r0:r1]
+        return out
 
 
-def _slips(a: np.ndarray, b: np.ndarray, v: np.ndarray, n: Noise, out: np.ndarray) -> np.ndarray:
-    """``out`` = p_p (a + b) + p_s v: the perpendicular slips and the no-move outcome."""
+def _slips(a: np.ndarray, b: np.ndarray, stay_term: np.ndarray | None, n: Noise,
+           out: np.ndarray) -> np.ndarray:
+    """``out`` = p_p (a + b) + p_s v (``stay_term`` = p_s v, None when p_s = 0): the
+    perpendicular slips and the no-move outcome, with no temporary arrays."""
     np.add(a, b, out=out)
     out *= n.perpendicular
-    if n.stay:
-        out += n.stay * v
+    if stay_term is not None:
+        out += stay_term
     return out
 
 

@@ -25,6 +25,10 @@ from robokit.errors import InputError
 
 TIE_TOL = 1e-9
 TIE_ORDER = (4, 0, 1, 2, 3)  # preference among equally good actions
+_MASKS = range(1 << len(TIE_ORDER))
+_FIRST_OPTIMAL = np.array([TIE_ORDER[(m & -m).bit_length() - 1] if m else 4 for m in _MASKS],
+                          dtype=np.int8)
+_N_OPTIMAL = np.array([bin(m).count("1") for m in _MASKS], dtype=np.int8)
 
 
 def greedy(q: np.ndarray, tie_tol: float = TIE_TOL, count: bool = True
@@ -37,14 +41,16 @@ def greedy(q: np.ndarray, tie_tol: float = TIE_TOL, count: bool = True
         raise InputError("values overflowed to infinity: rewards times the horizon (or "
                          "divided by 1 - gamma) must stay below 1e300 in magnitude")
     threshold = best - tie_tol * max(1.0, -lo, hi)
-    pi = np.empty(q.shape[1], dtype=np.int8)
-    n = np.zeros(q.shape[1], dtype=np.int8) if count else None
+    # bit i of mask: action TIE_ORDER[i] is optimal; tables give the first one and the count
+    mask = np.zeros(q.shape[1], dtype=np.uint8)
     optimal = np.empty(q.shape[1], dtype=bool)
-    for a in reversed(TIE_ORDER):  # the first optimal action in TIE_ORDER is written last
+    bit = np.empty(q.shape[1], dtype=np.uint8)
+    for i, a in enumerate(TIE_ORDER):
         np.greater_equal(q[a], threshold, out=optimal)
-        np.copyto(pi, a, where=optimal)
-        if n is not None:
-            n += optimal
+        np.left_shift(optimal.view(np.uint8), i, out=bit)
+        mask |= bit
+    pi = _FIRST_OPTIMAL[mask]
+    n = _N_OPTIMAL[mask] if count else None
     return pi, n, best
 
 
@@ -137,8 +143,7 @@ def finite_horizon(mdp: GridMDP, horizon: int = 15, tie_tol: float = TIE_TOL,
             new.inner[...] = v.reshape(mdp.shape)
             nxt_keep = next(kept, None)
         else:
-            fused.max_expected(cur, new.inner)
-            new.inner += r2
+            fused.max_expected(cur, new.inner, add=r2)
         if bar is not None:
             bar.update(1)
     if bar is not None:
@@ -225,9 +230,7 @@ def value_iteration(mdp: GridMDP, gamma: float = 0.8, tol: float = 1e-8,
     for it in range(1, max_iter + 1):
         cur, new = pads[(it + 1) % 2], pads[it % 2]
         cur.fill_border()
-        fused.max_expected(cur, new.inner)
-        new.inner *= gamma
-        new.inner += r2
+        fused.max_expected(cur, new.inner, scale=gamma, add=r2)
         np.subtract(new.inner, cur.inner, out=diff)
         residual = float(np.abs(diff, out=diff).max())
         cur = new
