@@ -231,10 +231,3 @@ class ThrowerEpisodic(SuiteEnv):
         obs[:, self.observation_slices["target"]] = one["target"]
         return obs, reward, True, False, {}
 
-
-#: the registered ids, their classes and episode lengths (the suite's step counts)
-ENVS = {
-    "ThrowerTorque-v0": (ThrowerTorque, 99),
-    "ThrowerEpisodic-v0": (ThrowerEpisodic, 1),
-    "SpinbotTracking-v0": (SpinbotTracking, 1000),
-}
