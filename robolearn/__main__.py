@@ -2,6 +2,12 @@
 
 import sys
 
-from robolearn.launch import launch
+from robokit.cli import launch
 
-sys.exit(launch("robolearn.cli", "robolearn"))
+
+def _load():
+    from robolearn.cli import main
+    return main
+
+
+sys.exit(launch(_load, "robolearn"))

@@ -221,13 +221,12 @@ class ThrowerEpisodic(SuiteEnv):
 
             self._task = ThrowTask(threads=self.threads)
         r = self._task.rollout(self.to_si(a))
-        get = r.__getitem__ if isinstance(r, dict) else lambda k: getattr(r, k)
-        reward = np.asarray(get("reward"), dtype=np.float64)
-        # the suite's rule (thrower.env.ThrowerEpisodic): an unstable throw scores -1e12
-        reward = np.where(np.isfinite(reward) & ~np.asarray(get("unstable")), reward, -1e12)
+        # the suite's rule (thrower.env.ThrowerEpisodic): R, and -1e12 for an unstable throw
+        returns = np.asarray(r.returns, dtype=np.float64)
+        reward = np.where(np.isfinite(returns), returns, -1e12)
         one = self.unflatten(self._flat(self._env.task.get_observation(self._env.physics)))
         obs = np.empty((a.shape[0], self.observation_space.shape[0]))
-        obs[:, self.observation_slices["ball_position"]] = np.asarray(get("ball_pos"))[:, -1]
+        obs[:, self.observation_slices["ball_position"]] = r.ball_final
         obs[:, self.observation_slices["target"]] = one["target"]
         return obs, reward, True, False, {}
 
