@@ -6,6 +6,8 @@ Exit statuses (the README lists them):
 * 2 — something the user can fix: a bad argument or value, an unreadable input, an output
   location that cannot be written, a full disk, work too big for the machine. One line on
   stderr, ``PROG: error: ...``, no traceback.
+* 3 — done, but not converged (an iterative solver hit its cap; ``gridworld solve``): results
+  written, one warning line.
 * 1 — an internal error (a bug): one line naming the exception; set ``ROBOKIT_DEBUG=1`` to see
   the traceback.
 * 130 — interrupted (Ctrl-C); 143 — terminated (SIGTERM). Partial outputs are removed.

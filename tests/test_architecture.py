@@ -117,6 +117,6 @@ def test_every_package_has_a_version_and_types():
 
     for p in PACKAGES:
         assert (ROOT / p / "py.typed").is_file(), p
-        assert (ROOT / p / "README.md").is_file() or p == "robolearn", p  # TODO(merge): robolearn README
+        assert (ROOT / p / "README.md").is_file(), p
         mod = __import__(p)
         assert mod.__version__ == robokit.__version__
