@@ -1,5 +1,13 @@
+"""``python -m gridworld``: the same as the ``gridworld`` command."""
+
 import sys
 
-from gridworld.cli import main
+from robokit.cli import launch
 
-sys.exit(main())
+
+def _load():
+    from gridworld.cli import main
+    return main
+
+
+sys.exit(launch(_load, "gridworld"))

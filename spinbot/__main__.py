@@ -1,5 +1,13 @@
+"""``python -m spinbot``: the same as the ``spinbot`` command."""
+
 import sys
 
-from spinbot.cli import main
+from robokit.cli import launch
 
-sys.exit(main())
+
+def _load():
+    from spinbot.cli import main
+    return main
+
+
+sys.exit(launch(_load, "spinbot"))

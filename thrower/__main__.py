@@ -1,5 +1,13 @@
+"""``python -m thrower``: the same as the ``thrower`` command."""
+
 import sys
 
-from thrower.cli import main
+from robokit.cli import launch
 
-sys.exit(main())
+
+def _load():
+    from thrower.cli import main
+    return main
+
+
+sys.exit(launch(_load, "thrower"))
