@@ -137,6 +137,12 @@ class Simulator:
         out["qdd"][...] = self._joint_accelerations(out["q"], out["qd"], lacc)
         return out
 
+    @staticmethod
+    def split(log: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """q, qd, qdd, u of a run's log. :meth:`run` already returns them so; kept for callers
+        of the earlier two-step API (``split(run(...))``)."""
+        return {k: log[k] for k in ("q", "qd", "qdd", "u")}
+
     def _joint_accelerations(self, q, qd, acc):
         """Joint accelerations (B, n, 3) from the world acceleration of E (B, n, 3), exact for
         the chain (E at radius q3 on the turntable at angle q2, on the carriage at height q1).
