@@ -155,6 +155,7 @@ def write_chunks(
     path = Path(path)
     ext = check_format(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    check_space(path, n_total)
     meta_json = json.dumps(meta, default=json_default)
     with atomic_path(path) as tmp:
         if ext == ".csv":
@@ -168,6 +169,31 @@ def write_chunks(
                     _write_txt(tmp, cols)
                 del cols
     return path
+
+
+#: bytes on disk per sample and column while writing: .npz and .txt build the columns in
+#: temporary arrays beside the target first (8 bytes each) and then write the file
+_BYTES = {".npz": 16, ".txt": 8 + 17, ".csv": 18}
+
+
+def disk_estimate(ext: str, n_total: int) -> int:
+    """Bytes a dataset of ``n_total`` samples needs on disk while it is written (the
+    desired trajectory included)."""
+    return n_total * len(COLUMNS + DESIRED) * _BYTES[ext]
+
+
+def check_space(path: Path, n_total: int) -> None:
+    """InputError before any work if the target's file system cannot hold the dataset."""
+    import shutil
+
+    need = disk_estimate(check_format(path), n_total)
+    try:
+        free = shutil.disk_usage(path.parent).free
+    except OSError:
+        return
+    if need > free:
+        raise InputError(f"{path}: {n_total} samples need about {need / 2**30:.3g} GiB on disk "
+                         f"while written, {free / 2**30:.3g} GiB are free there")
 
 
 def _peek(chunks: Iterable[Dataset]) -> tuple[Dataset | None, Iterator[Dataset]]:

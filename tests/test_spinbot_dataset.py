@@ -126,3 +126,13 @@ def test_csv_with_list_metadata_or_fractional_index_is_refused(tmp_path):
     (tmp_path / "frac.csv").write_text("\n".join(lines[:2] + [",".join(row)] + lines[3:]) + "\n")
     with pytest.raises(InputError, match="whole numbers"):
         dataset.read(tmp_path / "frac.csv")
+
+
+def test_dataset_too_big_for_the_disk_is_refused_before_work(tmp_path):
+    def never():
+        raise AssertionError("no chunk may be produced")
+        yield
+
+    with pytest.raises(InputError, match="GiB on disk"):
+        dataset.write_chunks(tmp_path / "big.npz", 10**15, never(), {})
+    assert list(tmp_path.iterdir()) == []
