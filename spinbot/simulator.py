@@ -19,6 +19,8 @@ and the logged motion obeys the logged torques: q is the converged rigid-body so
 from __future__ import annotations
 
 import copy
+import os
+from concurrent.futures import ThreadPoolExecutor
 
 import mujoco
 import numpy as np
@@ -55,6 +57,11 @@ class Simulator:
     desired trajectory (B, n, 3) has samples; state persists between calls, so long
     trajectories run in pieces. ``substeps`` splits each period into that many RK4 steps
     (the held torque is the same): 1 is converged (see models/spinbot/README.md).
+
+    The simulations are split into one group per thread, each a ``mujoco.batch.Batch`` driven
+    by its own Python thread: while one group's controller runs in numpy, the others step in
+    C (MuJoCo releases the GIL). Every simulation's numbers are computed element by element,
+    so results are bit-identical for any thread count and grouping.
     """
 
     def __init__(self, model: mujoco.MjModel, nsim: int, threads: int = 0, substeps: int = 1):
@@ -71,9 +78,13 @@ class Simulator:
             # pipeline makes the step cheaper
             model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
         self.model = model
-        self.batch = mjbatch.Batch(model, nsim=nsim, nthread=threads)
+        self.nsim = nsim
+        ngroup = max(1, min(nsim, threads or os.cpu_count() or 1))
+        edges = np.linspace(0, nsim, ngroup + 1).round().astype(int)
+        self._groups = [(int(lo), int(hi)) for lo, hi in zip(edges[:-1], edges[1:], strict=True)
+                        if hi > lo]
+        self._batches = [mjbatch.Batch(model, nsim=hi - lo, nthread=1) for lo, hi in self._groups]
         self.controller = PDController(self.params)
-        self._sens = self.batch.bind("sensordata")
         st = mujoco.mjtState
         x0 = _offset(model, st.mjSTATE_QPOS)
         if _offset(model, st.mjSTATE_QVEL) != x0 + 3:  # pragma: no cover - the model's layout
@@ -83,13 +94,19 @@ class Simulator:
         adr = model.sensor("E_acc").adr[0]
         self._acc = slice(adr, adr + 3)
         self._gravity = np.asarray(model.opt.gravity, dtype=float).copy()
-        self._range = np.array([model.jnt_range[model.joint(j).id] for j in JOINTS])
+
+    def _parts(self, b: int):
+        """(batch, first row, rows) of the groups that hold simulations 0..b-1."""
+        for batch, (lo, hi) in zip(self._batches, self._groups, strict=True):
+            if lo < b:
+                yield batch, lo, min(hi, b) - lo
 
     def reset(self, q0: np.ndarray, qd0: np.ndarray) -> None:
         """Start simulations 0..B-1 at (B, 3) positions and velocities."""
-        b = q0.shape[0]
-        self.batch.reset(ids=np.arange(b), stage=mujoco.mjtStage.mjSTAGE_NONE)
-        self.batch.state[:b, self._x] = np.concatenate([q0, qd0], axis=1)
+        x = np.concatenate([q0, qd0], axis=1)
+        for batch, lo, n in self._parts(q0.shape[0]):
+            batch.reset(ids=np.arange(n), stage=mujoco.mjtStage.mjSTAGE_NONE)
+            batch.state[:n, self._x] = x[lo : lo + n]
 
     def buffers(self, b: int, n: int) -> dict[str, np.ndarray]:
         """Empty (b, n, 3) buffers for q, qd, qdd, u."""
@@ -101,17 +118,34 @@ class Simulator:
         a sample, and return the logged q, qd, qdd, u (B, n, 3) (into ``out`` if given)."""
         b, n, _ = q_des.shape
         out = self.buffers(b, n) if out is None else out
-        ids = None if b == self.batch.nsim else np.arange(b)
-        state = self.batch.state[:b]  # live rows: time, qpos, qvel, ..., ctrl, ...
-        x, ctrl, time = state[:, self._x], state[:, self._c], state[:, 0]
-        sens = self._sens[:b]
-        gain = np.concatenate([self.controller.kp, self.controller.kd])
         ff = self.controller.feedforward(q_des, qd_des)
-        lx, lu, lacc = np.empty((b, n, 6)), out["u"], np.empty((b, n, 3))
+        parts = list(self._parts(b))
+        if len(parts) == 1:
+            errors = [self._run_group(*parts[0], ff, out)]
+        else:
+            with ThreadPoolExecutor(len(parts)) as pool:
+                errors = list(pool.map(lambda p: self._run_group(*p, ff, out), parts))
+        failed = [e for e in errors if e is not None]
+        if failed:
+            raise min(failed, key=lambda e: (e.sample, e.row))
+        return out
+
+    def _run_group(self, batch, lo: int, b: int, ff: np.ndarray,
+                   out: dict[str, np.ndarray]) -> Unstable | None:
+        """One group's loop over the control periods; rows lo..lo+b of ``out``."""
+        n = ff.shape[1]
+        ids = None if b == batch.nsim else np.arange(b)
+        state = batch.state[:b]  # live rows: time, qpos, qvel, ..., ctrl, ...
+        x, ctrl, time = state[:, self._x], state[:, self._c], state[:, 0]
+        sens = batch.bind("sensordata")[:b]
+        gain = np.concatenate([self.controller.kp, self.controller.kd])
+        ff = ff[lo : lo + b]
+        lu = out["u"][lo : lo + b]
+        lx, lacc = np.empty((b, n, 6)), np.empty((b, n, 3))
         fb, fb6 = np.empty((b, 3)), np.empty((b, 6))
-        step, nsub, acc = self.batch.step, self.substeps, self._acc
+        step, nsub, acc = batch.step, self.substeps, self._acc
         t0 = time.copy()
-        for k in range(n):  # per control period, batched over the simulations
+        for k in range(n):  # per control period, batched over the group's simulations
             xk, u = lx[:, k], lu[:, k]
             xk[...] = x
             np.multiply(xk, gain, out=fb6)  # elementwise: bit-identical for any batch size
@@ -119,23 +153,28 @@ class Simulator:
             np.subtract(ff[:, k], fb, out=u)  # u_k = kp (q_des - q) + kd (qd_des - qd) + g_comp
             if not np.abs(u).max() <= MJ_MAXVAL:  # also NaN: stop before MuJoCo resets it
                 row, j = np.argwhere(~(np.abs(u) <= MJ_MAXVAL))[0]
-                raise Unstable(int(row), k, int(j), f"torque {u[row, j]:.3g}")
+                return Unstable(lo + int(row), k, int(j), f"torque {u[row, j]:.3g}")
             ctrl[...] = u
             step(ids=ids, nstep=1)  # the sensors describe the step's start: t_k under u_k
             lacc[:, k] = sens[:, acc]
             if nsub > 1:
                 step(ids=ids, nstep=nsub - 1)
-        self._status(b)
+        status = np.asarray(batch.status)[:b]
+        if np.any(status != 0):
+            bad = int(np.flatnonzero(status)[0])
+            return Unstable(lo + bad, n - 1, 0, batch.error(bad) or "MuJoCo warning")
         # MuJoCo resets a simulation whose state or acceleration blows up (time restarts at 0)
         lost = np.flatnonzero(np.abs(time - t0 - n * self.period) > 0.5 * self.period)
         if lost.size:
             row = int(lost[0])  # after the reset the clock restarted from 0
             k = int(np.clip(n - 1 - round(float(time[row]) / self.period), 0, n - 1))
-            raise Unstable(row, k, 0, "MuJoCo reset the simulation (huge velocity or acceleration)")
-        out["q"][...] = lx[..., :3]
-        out["qd"][...] = lx[..., 3:]
-        out["qdd"][...] = self._joint_accelerations(out["q"], out["qd"], lacc)
-        return out
+            return Unstable(lo + row, k, 0,
+                            "MuJoCo reset the simulation (huge velocity or acceleration)")
+        q, qd = out["q"][lo : lo + b], out["qd"][lo : lo + b]
+        q[...] = lx[..., :3]
+        qd[...] = lx[..., 3:]
+        out["qdd"][lo : lo + b] = self._joint_accelerations(q, qd, lacc)
+        return None
 
     @staticmethod
     def split(log: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -162,13 +201,6 @@ class Simulator:
         a_r += q[..., 2] * w * w
         a[..., 2] = a_r
         return a
-
-    def _status(self, b: int) -> None:
-        status = np.asarray(self.batch.status)[:b]
-        if np.any(status != 0):
-            bad = int(np.flatnonzero(status)[0])
-            raise InputError(
-                f"simulation {bad} failed: {self.batch.error(bad) or 'MuJoCo warning'}")
 
 
 def check_trajectories(log: dict[str, np.ndarray], ranges: np.ndarray, dt: float,
