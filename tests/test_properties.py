@@ -34,3 +34,25 @@ def test_noisy_models_are_stochastic_and_solvers_agree(rows, cols, seed, p_int, 
     pi = solvers.policy_iteration(m, gamma)
     scale = 1 + np.abs(vi.values).max()
     np.testing.assert_allclose(pi.values, vi.values, atol=1e-6 * scale)
+
+
+@settings(max_examples=60, deadline=None)
+@given(kp=st.floats(0.1, 1e5), kd=st.floats(0.0, 1e3), inertia=st.floats(1e-3, 10.0))
+def test_sampled_loop_analysis_agrees_with_brute_force(kp, kd, inertia):
+    """spinbot.controller's poles of the held PD predict whether the exact sampled double
+    integrator decays or grows."""
+    from spinbot.controller import _poles
+
+    t = 0.002
+    radius = float(np.abs(_poles(kp, kd, inertia, t)).max())
+    if abs(radius - 1.0) < 1e-3:
+        return  # too slow to tell in a few thousand samples
+    a = np.array([[1 - kp * t * t / (2 * inertia), t - kd * t * t / (2 * inertia)],
+                  [-kp * t / inertia, 1 - kd * t / inertia]])
+    x, growth = np.array([1.0, 0.0]), 0.0
+    for _ in range(4000):  # normalized each sample: the log of the growth, without overflow
+        x = a @ x
+        norm = np.linalg.norm(x)
+        growth += np.log(norm)
+        x /= norm
+    assert (growth > 0) == (radius > 1.0), (radius, growth)
