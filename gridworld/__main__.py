@@ -1,4 +1,8 @@
-"""``python -m gridworld``: the same as the ``gridworld`` command."""
+"""The ``gridworld`` command (``python -m gridworld`` and the console script).
+
+A light module: Ctrl-C while the command's modules load is one line and exit status 130
+(``robokit.cli.launch``), not a traceback.
+"""
 
 import sys
 
@@ -10,4 +14,9 @@ def _load():
     return main
 
 
-sys.exit(launch(_load, "gridworld"))
+def entry() -> None:
+    sys.exit(launch(_load, "gridworld"))
+
+
+if __name__ == "__main__":
+    entry()

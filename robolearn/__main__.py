@@ -1,4 +1,8 @@
-"""``python -m robolearn``: the same as the ``robolearn`` command."""
+"""The ``robolearn`` command (``python -m robolearn`` and the console script).
+
+Ctrl-C while the command's modules load is one line and exit status 130
+(``robokit.cli.launch``), not a traceback.
+"""
 
 import sys
 
@@ -10,4 +14,9 @@ def _load():
     return main
 
 
-sys.exit(launch(_load, "robolearn"))
+def entry() -> None:
+    sys.exit(launch(_load, "robolearn"))
+
+
+if __name__ == "__main__":
+    entry()

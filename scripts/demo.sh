@@ -23,4 +23,6 @@ fi
 if "$PY" -c "import thrower" 2>/dev/null && [ -f scripts/demo-thrower.sh ]; then
   bash scripts/demo-thrower.sh "$PY" "$OUT"
 fi
-echo "== done: see $OUT/"
+echo "== report: every homework question on one page"
+"$PY" -m robolearn report "$OUT"
+echo "== done: see $OUT/ (open $OUT/report.html)"

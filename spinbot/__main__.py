@@ -1,4 +1,8 @@
-"""``python -m spinbot``: the same as the ``spinbot`` command."""
+"""The ``spinbot`` command (``python -m spinbot`` and the console script).
+
+A light module: Ctrl-C while the command's modules load is one line and exit status 130
+(``robokit.cli.launch``), not a traceback.
+"""
 
 import sys
 
@@ -10,4 +14,9 @@ def _load():
     return main
 
 
-sys.exit(launch(_load, "spinbot"))
+def entry() -> None:
+    sys.exit(launch(_load, "spinbot"))
+
+
+if __name__ == "__main__":
+    entry()

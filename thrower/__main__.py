@@ -1,4 +1,8 @@
-"""``python -m thrower``: the same as the ``thrower`` command."""
+"""The ``thrower`` command (``python -m thrower`` and the console script).
+
+A light module: Ctrl-C while the command's modules load is one line and exit status 130
+(``robokit.cli.launch``), not a traceback.
+"""
 
 import sys
 
@@ -10,4 +14,9 @@ def _load():
     return main
 
 
-sys.exit(launch(_load, "thrower"))
+def entry() -> None:
+    sys.exit(launch(_load, "thrower"))
+
+
+if __name__ == "__main__":
+    entry()
