@@ -12,5 +12,8 @@ __getattr__, __dir__, __all__ = attach(__name__, {
     "build": "gridworld.mdp",
     "finite_horizon": "gridworld.solvers", "policy_iteration": "gridworld.solvers",
     "q_learning": "gridworld.solvers", "value_iteration": "gridworld.solvers",
+    "ModelConfig": "gridworld.config", "SolveConfig": "gridworld.config",
+    "HorizonConfig": "gridworld.config", "Solution": "gridworld.problem",
+    "solve": "gridworld.problem", "horizon_sweep": "gridworld.problem",
 })
 __all__ = [*__all__, "__version__"]

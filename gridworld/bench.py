@@ -44,7 +44,7 @@ def run(cfg: BenchConfig) -> dict:
     memory.check(bench_bytes(cfg.size, cfg.horizon), f"bench on a {cfg.size} x {cfg.size} map",
                  "choose a smaller --size")
     grid = maps.random_map(cfg.size, cfg.size, np.random.default_rng(cfg.seed))
-    text = "\n".join(" ".join(row) for row in grid) + "\n"
+    text = maps.map_text(grid)
     model, solve_cfg = ModelConfig(stochastic=True), SolveConfig(horizon=cfg.horizon)
     m = mdp.build(maps.parse_map(text), noise=model.noise)
     targets = m.targets  # the generic sparse form, for the gather bound only

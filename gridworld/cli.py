@@ -50,6 +50,8 @@ def build_parser() -> argparse.ArgumentParser:
             model, (c.SolveConfig, None), (c.PlotConfig, None))
     command("horizon", "the action in one state for every horizon 1..max (5.2a)", model,
             (c.HorizonConfig, None), (c.OutputConfig, json_only))
+    command("random-map", "write a random map file (the apartment's symbol frequencies)",
+            (c.RandomMapConfig, None))
     command("bench", "the solve pipeline on a large random noisy map, against bare bounds",
             (c.BenchConfig, None), (c.OutputConfig, json_only))
     return p
@@ -95,13 +97,14 @@ def _cmd_solve(a, command: list[str]) -> int:
 def _cmd_plot(a, command: list[str]) -> int:
     from gridworld import plots, problem, report
     from gridworld.config import PlotConfig
+    from robokit import runfolder
 
     model, cfg = _configs(a)
     out = from_args(PlotConfig, a)
     with report.run_folder(out.out, model, cfg, command) as folder:
         sol = problem.solve(model, cfg, panels=True, progress=hcli.progress_enabled())
         names = plots.write_all(folder, sol)
-    for name in names:
+    for name in [*names, runfolder.RUN_FILE]:
         print(out.out / name)
     return _finish(sol)
 
@@ -133,11 +136,19 @@ def _cmd_bench(a, command: list[str]) -> int:
     return 0
 
 
+def _cmd_random_map(a, command: list[str]) -> int:
+    from gridworld import maps
+    from gridworld.config import RandomMapConfig
+
+    print(maps.write_random_map(from_args(RandomMapConfig, a)))
+    return 0
+
+
 def _main(argv: Sequence[str] | None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     a = build_parser().parse_args(argv)
     return {"solve": _cmd_solve, "plot": _cmd_plot, "horizon": _cmd_horizon,
-            "bench": _cmd_bench}[a.command](a, [PROG, *argv])
+            "random-map": _cmd_random_map, "bench": _cmd_bench}[a.command](a, [PROG, *argv])
 
 
 def main(argv: Sequence[str] | None = None) -> int:

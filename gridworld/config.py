@@ -247,3 +247,22 @@ class PlotConfig:
 
     def __post_init__(self):
         _need(self.out is not None, "gridworld plot needs --out DIR (the run folder)")
+
+
+@dataclass(frozen=True)
+class RandomMapConfig:
+    """The random map: the apartment's symbol frequencies, independent per cell."""
+
+    rows: int = option(1000, help="rows of the map", unit="cells")
+    cols: int = option(1000, help="columns of the map", unit="cells")
+    seed: int = option(0, help="seed of the random symbols (>= 0)")
+    out: Path | None = option(None, help="the map file to write (replaced atomically)",
+                              parse=Path, metavar="FILE", default_text="required")
+
+    def __post_init__(self):
+        for name in ("rows", "cols"):
+            v = getattr(self, name)
+            _need(_is_int(v) and v >= 1, f"--{name} must be an integer >= 1, got {v!r}")
+        _need(_is_int(self.seed) and self.seed >= 0,
+              f"--seed must be an integer >= 0, got {self.seed!r}")
+        _need(self.out is not None, "gridworld random-map needs --out FILE")

@@ -155,3 +155,22 @@ def random_map(rows: int, cols: int, rng: np.random.Generator) -> np.ndarray:
     apt = parse_map(APARTMENT)
     syms, counts = np.unique(apt, return_counts=True)
     return rng.choice(syms, size=(rows, cols), p=counts / counts.sum())
+
+
+def map_text(grid: np.ndarray) -> str:
+    """The map file text of a grid (symbols separated by spaces, one row per line)."""
+    return "\n".join(" ".join(row) for row in np.asarray(grid)) + "\n"
+
+
+def write_random_map(cfg) -> Path:
+    """Write the random map of a :class:`gridworld.config.RandomMapConfig` to ``cfg.out``."""
+    from gridworld import memory
+    from robokit.atomic import atomic_open, check_writable
+
+    memory.check(cfg.rows * cfg.cols * 16, f"a {cfg.rows} x {cfg.cols} map")
+    check_writable(cfg.out)
+    grid = random_map(cfg.rows, cfg.cols, np.random.default_rng(cfg.seed))
+    with atomic_open(cfg.out, "w", encoding="ascii") as fh:
+        fh.write(f"# random map {cfg.rows} x {cfg.cols}, seed {cfg.seed} (gridworld random-map)\n")
+        fh.write(map_text(grid))
+    return Path(cfg.out)

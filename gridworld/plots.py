@@ -207,7 +207,7 @@ def draw_map_fig(grid) -> Figure:
 
 
 def write_figures(out_dir: str | Path, grid, values, policy, ties=None, panels=None,
-                  label="") -> list[str]:
+                  label="", panel_label="") -> list[str]:
     """Write map.png, policy.png, values.png, values_mesh.png (and policy_steps.png for
     ``panels``) into ``out_dir``; returns their paths."""
     out = Path(out_dir)
@@ -218,7 +218,7 @@ def write_figures(out_dir: str | Path, grid, values, policy, ties=None, panels=N
         save(value_mesh(values, f"values {label}"), out / "values_mesh.png"),
     ]
     if panels:
-        paths.append(save(horizon_panel(grid, panels, f"policy over steps left {label}"),
+        paths.append(save(horizon_panel(grid, panels, f"policy over steps left {panel_label}"),
                           out / "policy_steps.png"))
     return paths
 
@@ -229,8 +229,9 @@ def write_all(folder: str | Path, sol) -> list[str]:
     from gridworld import report
 
     label = f"({sol.config.label})" + (" noisy" if sol.model.stochastic else "")
+    noisy = " noisy" if sol.model.stochastic else ""
     paths = write_figures(folder, sol.grid, sol.values, sol.policy, sol.n_optimal,
-                          sol.panels or None, label)
+                          sol.panels or None, label, f"(T={sol.config.horizon}){noisy}")
     names = [Path(p).name for p in paths]
     fits = sol.shape[0] * sol.shape[1] <= report.JSON_MAX_CELLS
     summary = report.summary(sol, grids=fits)

@@ -81,9 +81,11 @@ def check_values_fit(m: mdp.GridMDP, config: SolveConfig) -> None:
     else:
         bound, how = rmax / (1.0 - config.gamma), f"1 / (1 - gamma) = {1 / (1 - config.gamma):.3g}"
     if not (math.isfinite(bound) and bound <= VALUE_LIMIT):
+        shown = (f"{bound:.3g}" if math.isfinite(bound)
+                 else "more than 1.8e+308 (float64 overflows)")
         raise InputError(f"the largest reward magnitude {rmax:.3g} times {how} gives values up to "
-                         f"{bound:.3g}, beyond what float64 holds with margin "
-                         f"({VALUE_LIMIT:.0e}): use smaller rewards (--reward SYM=VALUE)")
+                         f"{shown}; values must stay below {VALUE_LIMIT:.0e}: use smaller "
+                         "rewards (--reward SYM=VALUE)")
 
 
 def panel_steps(horizon: int, n: int = 8) -> list[int]:

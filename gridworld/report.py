@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from gridworld import memory
 from gridworld.config import JSON_MAX_CELLS
 from gridworld.mdp import ACTIONS
 from gridworld.problem import TIE_RULE, Solution
@@ -113,6 +114,9 @@ def text(sol: Solution) -> str:
                      "actions")
         lines.append(f"(grids of {rows} x {cols} are summarized; --out FILE.npz holds values and "
                      "policy)")
+        rss = memory.peak_rss_bytes()
+        if rss:
+            lines.append(f"memory: {memory.fmt_bytes(rss)} peak resident (this process)")
     counts = action_counts(sol.policy)
     lines.append("action counts: " + ", ".join(f"{k} {v:,}" for k, v in counts.items()))
     return "\n".join(lines)

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Gridworld answers (5.2a-e) and figures into results/gridworld/.
+# Gridworld answers (5.2a-e), figures and the big-map run into results/gridworld/.
 set -euo pipefail
 PY=${1:-.venv/bin/python}
 OUT=${2:-results}/gridworld
@@ -17,4 +17,11 @@ $G solve --horizon 15 --stochastic | tee "$OUT/d_noisy_T15.txt"
 echo "== gridworld 5.2e: policy iteration, and Q-learning without the model"
 $G plot --gamma 0.8 --method policy --out "$OUT/e_policy_iteration"
 $G plot --gamma 0.8 --method qlearning --seed 0 --out "$OUT/e_qlearning"
+echo "== gridworld: a 1000 x 1000 noisy map, T = 15 (values and policy to .npz)"
+$G random-map --rows 1000 --cols 1000 --seed 0 --out "$OUT/big_1000.txt"
+TIMEFORMAT="whole command, start-up included: %R s"
+{ time $G solve --map "$OUT/big_1000.txt" --horizon 15 --stochastic \
+    --out "$OUT/big_1000_T15.npz" > "$OUT/big_1000_T15.txt"; } 2>> "$OUT/big_1000_T15.txt"
+cat "$OUT/big_1000_T15.txt"
 $G bench | tee "$OUT/bench.txt"
+$G bench --json > "$OUT/bench.json"

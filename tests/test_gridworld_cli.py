@@ -146,6 +146,8 @@ def test_not_converged_is_reported(gridworld):
     (["bench", "--seed=-3"], "--seed must be"),
     (["bench", "--size", "1000000"], "needs about"),
     (["plot", "--horizon", "3"], "needs --out DIR"),
+    (["random-map", "--rows", "0", "--out", "m.txt"], "--rows must be"),
+    (["random-map"], "needs --out FILE"),
 ])
 def test_bad_arguments(gridworld, args, word, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -181,6 +183,18 @@ def test_work_that_cannot_fit_is_refused(gridworld, monkeypatch):
     monkeypatch.setattr(memory, "available_bytes", lambda: 5_000)
     rc, out, err = gridworld("solve", "--gamma", "0.8", "--method", "qlearning")
     assert rc == 2 and "Q-learning on 9 x 10 cells needs about" in err
+
+
+def test_random_map_round_trip(gridworld, tmp_path):
+    rc, out, _ = gridworld("random-map", "--rows", "7", "--cols", "11", "--seed", "5", "--out",
+                           tmp_path / "r.txt")
+    assert rc == 0 and out.strip() == str(tmp_path / "r.txt")
+    from gridworld import maps
+
+    np.testing.assert_array_equal(maps.load_map(tmp_path / "r.txt"),
+                                  maps.random_map(7, 11, np.random.default_rng(5)))
+    rc, out, _ = gridworld("solve", "--map", tmp_path / "r.txt", "--horizon", "3")
+    assert rc == 0 and "(7 x 11, deterministic)" in out
 
 
 def test_module_entry_point():
