@@ -132,12 +132,15 @@ def check_output_file(path: Path, shape: tuple[int, int] | None = None) -> None:
 
 
 def write(path: Path, sol: Solution, provenance: dict | None = None) -> Path:
-    """Write values, policy and ties to ``path`` (.npz or .json, atomically)."""
+    """Write values, policy and ties to ``path`` (.npz or .json, atomically), with the settings
+    and ``provenance`` (e.g. the command line) plus the package versions."""
+    from robokit.provenance import versions
+
     path = Path(path)
     check_output_file(path, sol.shape)
+    provenance = strict({"versions": versions(), **(provenance or {})})
     meta = summary(sol, grids=False)
-    if provenance:
-        meta["provenance"] = strict(provenance)
+    meta["provenance"] = provenance
     try:
         if path.suffix == ".npz":
             with atomic_path(path) as tmp, open(tmp, "wb") as fh:
@@ -146,8 +149,7 @@ def write(path: Path, sol: Solution, provenance: dict | None = None) -> Path:
                          settings=np.array(dumps(meta)))
         else:
             obj = summary(sol)
-            if provenance:
-                obj["provenance"] = strict(provenance)
+            obj["provenance"] = provenance
             with atomic_open(path, "w", encoding="utf-8") as fh:
                 fh.write(dumps(obj) + "\n")
     except OSError as exc:

@@ -64,6 +64,7 @@ def test_big_maps_are_summarized_and_written(gridworld, tmp_path):
         assert z["values"][5, 7] == 5000
         meta = json.loads(str(z["settings"]))
         assert meta["settings"]["horizon"] == 5 and meta["provenance"]["command"][1] == "solve"
+        assert meta["provenance"]["versions"]["numpy"] == np.__version__
     rc, out, _ = gridworld("solve", "--map", p, "--horizon", "5", "--out", tmp_path / "s.json")
     obj = json.loads((tmp_path / "s.json").read_text())
     assert np.array(obj["values"]).shape == (70, 80)
@@ -177,6 +178,18 @@ def test_bad_outputs_are_refused_before_the_work(gridworld, tmp_path, monkeypatc
         rc, out, err = gridworld("solve", "--horizon", "3", *args)
         assert rc == 2 and word in err and len(err.strip().splitlines()) == 1, err
     assert not calls  # refused before solving
+
+
+def test_a_full_disk_is_one_line_and_leaves_nothing(gridworld, tmp_path, monkeypatch):
+    import errno
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(np, "savez", full)
+    rc, out, err = gridworld("solve", "--horizon", "3", "--out", tmp_path / "s.npz")
+    assert rc == 2 and "no space left on device" in err and len(err.strip().splitlines()) == 1
+    assert not list(tmp_path.iterdir())
 
 
 def test_work_that_cannot_fit_is_refused(gridworld, monkeypatch):

@@ -87,3 +87,20 @@ def test_bad_build_arguments():
         M.build(np.array(["."]))
     with pytest.raises(InputError, match="Noise"):
         M.build(maps.load_map(None), noise=(0.7, 0.1, 0.1))
+
+
+@pytest.mark.parametrize("noise", [None, M.Noise()])
+@pytest.mark.parametrize("block_cells", [1, 17, 40, 10**6])
+def test_blocked_fused_backup_equals_the_table(noise, block_cells):
+    """Blocks of rows (one row, a remainder block, the whole grid) change nothing."""
+    rng = np.random.default_rng(1)
+    m = M.build(maps.random_map(13, 9, rng), noise=noise)
+    v = rng.normal(scale=1e3, size=m.n_states)
+    pad = M.PaddedGrid(m.shape, np.float64)
+    pad.inner[...] = v.reshape(m.shape)
+    pad.fill_border()
+    fused = M.FusedBackup(m, block_cells)
+    out = np.empty(m.shape)
+    fused.max_expected(pad, out, scale=0.9, add=m.rewards.reshape(m.shape))
+    table = m.expected(v).max(axis=0)
+    np.testing.assert_array_equal(out.ravel(), table * 0.9 + m.rewards)
