@@ -691,3 +691,266 @@ def noise_warnings(ds: Dataset, f: Fit) -> list[str]:
             f"{', '.join(f'{s:.2g}' for s in sq)} m, rad, m): least squares is biased "
             f"(errors in variables, up to about {100 * worst:.2g}% of the acceleration "
             "variance is noise) and its standard errors ignore that; use --method iv"]
+
+
+# ---------------------------------------------------------------- instrumental variables
+
+
+def _controller_params(ds: Dataset):
+    """The controller that drove the robot: gains and gravity compensation from the dataset's
+    metadata (a generated dataset records them), else the shipped model's."""
+    from spinbot.model import SpinbotParams, build_model, read_params
+
+    meta = ds.meta if isinstance(ds.meta, dict) else {}
+    params = meta.get("params")
+    if isinstance(params, dict):
+        try:
+            return SpinbotParams(**params), "dataset metadata"
+        except (TypeError, InputError):
+            pass
+    return read_params(build_model(scene=False)), "the shipped model (no metadata)"
+
+
+def _estimate_overrides(f: Fit, ctrl, ds: Dataset, *, clamp: bool = False):
+    """ModelOverrides of the plant with the estimated parameters, the controller's gains.
+
+    ``clamp``: masses below 1 g and a negative g or dissipative terms are raised to those
+    bounds for the simulation (an instrument only needs to follow the true motion closely,
+    not to be the estimate itself)."""
+    from spinbot.model import ModelOverrides
+
+    p = f.params()
+    m1, m2 = p["m1"], p["m2"]
+    g = p["(m1+m2)g"] / (m1 + m2) if m1 + m2 > 0 else math.nan
+    if clamp:
+        m1, m2 = max(m1, 1e-3), max(m2, 1e-3)
+        g = max(p["(m1+m2)g"] / (m1 + m2), 0.0)
+    if not (m1 > 0 and m2 > 0):
+        raise InputError(f"--method iv simulates the estimate, which needs positive masses; "
+                         f"the estimate has m1 = {m1:.4g} kg, m2 = {m2:.4g} kg (try another "
+                         "model, or least squares)")
+    if not (math.isfinite(g) and g >= 0):
+        raise InputError(f"--method iv needs g >= 0 to simulate the estimate, got {g:.4g}")
+    kw = {"m1": m1, "m2": m2, "g": g, "kp": ctrl.kp, "kd": ctrl.kd,
+          "rate": 1.0 / log_dt(ds)}
+    if "viscous" in f.terms:
+        kw["damping"] = tuple(max(p[f"b{j}"], 0.0) for j in (1, 2, 3))
+    if "rotor" in f.terms:
+        kw["rotor_inertia"] = max(p["I2"], 0.0)
+    return ModelOverrides(**kw)
+
+
+def _nominal_theta(f: Fit, params) -> np.ndarray:
+    """theta of the model a controller was designed for (the metadata's or shipped model)."""
+    value = {"m1": params.m1, "m2": params.m2, "(m1+m2)g": (params.m1 + params.m2) * params.g,
+             "I2": params.rotor_inertia}
+    value.update({f"b{j + 1}": params.damping[j] for j in range(3)})
+    return np.array([value.get(n, 0.0) for n in f.names], dtype=float)
+
+
+def simulate_reference(ds: Dataset, overrides, ctrl) -> Dataset:
+    """The dataset's recorded reference (q_des, qd_des) replayed on the model ``overrides``
+    (MuJoCo, one batch of every trajectory), with the recorded controller ``ctrl``; returns
+    the simulated, noise-free q, qd, qdd, u at the dataset's samples."""
+    from spinbot.controller import PDController
+    from spinbot.model import build_model
+    from spinbot.simulator import Simulator
+
+    if getattr(ds, "q_des", None) is None:
+        raise InputError("--method iv needs the recorded reference q_des, qd_des (a dataset "
+                         "from spinbot generate has it; this one does not)")
+    trajs = ds.trajectories()
+    idx = [np.flatnonzero(ds.traj == k) for k in trajs]
+    lengths = {len(i) for i in idx}
+    if len(lengths) != 1:
+        raise InputError("--method iv simulates all trajectories as one batch: they need the "
+                         f"same number of samples, got {sorted(lengths)}")
+    model = build_model(overrides, scene=False)
+    sim = Simulator(model, nsim=len(trajs))
+    sim.controller = PDController(ctrl)  # the controller that ran, not one for the estimate
+    q_des = np.stack([ds.q_des[i] for i in idx])
+    qd_des = np.stack([ds.qd_des[i] for i in idx])
+    sim.reset(q_des[:, 0], qd_des[:, 0])
+    log = sim.split(sim.run(q_des, qd_des))
+    out = {k: np.empty((len(ds), 3)) for k in ("q", "qd", "qdd", "u")}
+    for b, i in enumerate(idx):
+        for k in out:
+            out[k][i] = log[k][b]
+    return dataclasses.replace(ds, **out)
+
+
+def fit_iv(ds: Dataset, model: str | Sequence[str] = "rigid", *, iterations: int = 30,
+           tol: float = 1e-6) -> Fit:
+    """IDIM-IV (Janot, Vandanjon, Gautier): least squares where the instruments Z are the
+    regressors of a simulation of the current estimate driven by the recorded reference; the
+    estimate theta = (Z^T Phi)^-1 Z^T y is iterated to a fixed point, starting from least
+    squares. Standard errors: sigma^2 (Z^T Phi)^-1 Z^T Z (Phi^T Z)^-1."""
+    terms = parse_terms(model)
+    if "coulomb" in terms or "offset" in terms:
+        raise InputError("--method iv supports the terms rigid, viscous, rotor: Coulomb "
+                         "friction and offsets are not simulated from the estimate")
+    ls = fit(ds, terms)
+    ctrl, ctrl_src = _controller_params(ds)
+    Phi, y = design_matrix(ds, terms)
+    scale = np.linalg.norm(Phi, axis=0)
+    scale[scale == 0] = 1.0
+    A = Phi / scale
+    f, start = ls, "least squares"
+    try:
+        _estimate_overrides(ls, ctrl, ds)
+    except InputError:  # least squares is not a physical model: start from the nominal one
+        f, start = dataclasses.replace(ls, theta=_nominal_theta(ls, ctrl)), \
+            f"the nominal model ({ctrl_src}; least squares has m1 = {ls.m1:.3g}, " \
+            f"m2 = {ls.m2:.3g} kg)"
+    history, converged = [f.theta.tolist()], False
+    for _ in range(iterations):
+        sim = simulate_reference(ds, _estimate_overrides(f, ctrl, ds, clamp=True), ctrl)
+        Z = features(sim.q, sim.qd, sim.qdd, terms).reshape(-1, len(ls.theta)) / scale
+        M = Z.T @ A
+        try:
+            theta = np.linalg.solve(M, Z.T @ y) / scale
+        except np.linalg.LinAlgError:
+            raise InputError("--method iv: the instruments do not excite every parameter "
+                             "(singular Z^T Phi); use least squares") from None
+        change = float(np.max(np.abs(theta - f.theta) / np.maximum(np.abs(theta), 1e-12)))
+        resid = y - Phi @ theta
+        dof = max(len(y) - len(theta), 1)
+        sigma2 = float(resid @ resid) / dof
+        Minv = np.linalg.inv(M)
+        cov = sigma2 * (Minv @ (Z.T @ Z) @ Minv.T) / np.outer(scale, scale)
+        s = np.linalg.svd(A, compute_uv=False)
+        f = Fit(terms=terms, names=ls.names, theta=theta,
+                stderr=np.sqrt(np.clip(np.diag(cov), 0, None)), cov=cov,
+                rmse=np.sqrt(np.mean(resid.reshape(-1, 3) ** 2, axis=0)), n_samples=len(ds),
+                cond=float(s.max() / s.min()) if s.min() > 0 else math.inf,
+                rank=int(np.linalg.matrix_rank(A)), method="iv")
+        history.append(theta.tolist())
+        if change < tol:
+            converged = True
+            break
+    info = {"iterations": len(history) - 1, "converged": converged, "tol": tol,
+            "controller": ctrl_src, "start": start, "ls_theta": ls.theta.tolist(),
+            "instrument_rmse": [float(v) for v in np.sqrt(np.mean((sim.q - ds.q) ** 2,
+                                                                   axis=0))]}
+    extra = [] if converged else [
+        f"IV did not reach its fixed point in {iterations} iterations (last relative change "
+        f"{change:.2g} > {tol:g}): estimates may be unreliable"]
+    return _finish(dataclasses.replace(f, info=info), extra)
+
+
+# ---------------------------------------------------------------- one identification
+
+
+def identify(ds: Dataset, cfg: IdentifyConfig, *, test: Dataset | None = None,
+             test_label: str | None = None) -> tuple[Fit, dict]:
+    """Identify ``ds`` as ``cfg`` says: (fit, result record). The record holds the fit, the
+    held-out RMSE (``test``, default the last trajectory or the last 30% of one) and, for
+    least squares, which grey-box terms the data supports."""
+    if cfg.differentiate == "savgol":
+        ds = differentiate(ds, cfg.savgol_window, cfg.savgol_order)
+        if test is not None:
+            test = differentiate(test, cfg.savgol_window, cfg.savgol_order)
+
+    def one(data: Dataset) -> Fit:
+        if cfg.method == "iv":
+            return fit_iv(data, cfg.terms, iterations=cfg.iv_iterations, tol=cfg.iv_tol)
+        return fit(data, cfg.terms, coulomb_deadband=cfg.deadband)
+
+    if test is not None:
+        train, label = ds, test_label or "test file"
+    else:
+        train, test = split_holdout(ds)
+        label = "held-out: " + ("last trajectory" if len(ds.trajectories()) > 1
+                                else "last 30% of samples")
+    f = one(ds)
+    fit_train = f if train is ds else one(train)
+    f = dataclasses.replace(f, test_rmse=evaluate(fit_train, test))
+    result = f.to_dict()
+    result["test"] = label
+    if cfg.method == "ls":
+        result["term_support"] = term_support(train, test, coulomb_deadband=cfg.deadband)
+    return f, result
+
+
+# ---------------------------------------------------------------- LS against IV
+
+
+def _floats_list(text: str) -> tuple[float, ...]:
+    from robokit.config import floats
+
+    return tuple(floats(text, None, "noise"))
+
+
+@dataclass(frozen=True)
+class CompareConfig:
+    """``spinbot compare``: least squares against IV on synthetic data whose qd, qdd are
+    derived (Savitzky-Golay) from noisy positions."""
+
+    noise: tuple[float, ...] = option((1e-4, 5e-4, 1e-3), parse=_floats_list, unit="m, rad",
+                                      metavar="S1,S2,...", help="position noise levels (std)")
+    seeds: int = option(5, help="datasets (seeds 0..N-1) per noise level")
+    samples: int = option(5000, unit="samples", help="samples per trajectory")
+    trajectories: int = option(4, help="trajectories per dataset")
+    savgol_window: int = option(21, unit="samples", help="Savitzky-Golay window, odd")
+    savgol_order: int = option(3, help="Savitzky-Golay polynomial order")
+
+    def __post_init__(self):
+        if not self.noise or not all(math.isfinite(s) and s >= 0 for s in self.noise):
+            raise InputError(f"noise levels must be finite stds >= 0, got {list(self.noise)}")
+        for name in ("seeds", "samples", "trajectories"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise InputError(f"{name} must be an integer >= 1, got {v!r}")
+        IdentifyConfig(savgol_window=self.savgol_window, savgol_order=self.savgol_order)
+
+
+def compare_methods(cfg: CompareConfig, progress: bool = False) -> dict:
+    """For each noise level and seed: generate, identify by LS and IV, and express the errors
+    of m1, m2 and g in units of each method's own standard errors (|z| = |error| / s.e.; an
+    honest method has |z| mostly below 2 or 3)."""
+    from spinbot.generation import GenerateConfig, generate_dataset
+
+    rows = []
+    total = len(cfg.noise) * cfg.seeds
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, unit="dataset", desc="compare")
+    for sigma in cfg.noise:
+        for seed in range(cfg.seeds):
+            ds = generate_dataset(GenerateConfig(
+                samples=cfg.samples, trajectories=cfg.trajectories, seed=seed,
+                noise={"q": sigma}, differentiate="savgol", savgol_window=cfg.savgol_window,
+                savgol_order=cfg.savgol_order))
+            p = ds.meta["params"]
+            truth = np.array([p["m1"], p["m2"], p["g"]])
+            row = {"noise": sigma, "seed": seed}
+            for name, f in (("ls", fit(ds)), ("iv", fit_iv(ds))):
+                est = np.array([f.m1, f.m2, f.g])
+                se = np.array([f.stderr[0], f.stderr[1], f.g_stderr])
+                err = est - truth
+                row[name] = {"estimate": est.tolist(), "stderr": se.tolist(),
+                             "rel_error": (err / truth).tolist(),
+                             "z": (err / se).tolist(),
+                             "iterations": f.info.get("iterations")}
+            rows.append(row)
+            if bar is not None:
+                bar.update()
+    if bar is not None:
+        bar.close()
+    summary = []
+    for sigma in cfg.noise:
+        sel = [r for r in rows if r["noise"] == sigma]
+        entry = {"noise": sigma}
+        for name in ("ls", "iv"):
+            z = np.abs(np.array([r[name]["z"] for r in sel]))
+            rel = np.abs(np.array([r[name]["rel_error"] for r in sel]))
+            entry[name] = {"mean_abs_z": z.mean(axis=0).tolist(),
+                           "max_abs_z": z.max(axis=0).tolist(),
+                           "mean_abs_rel_error": rel.mean(axis=0).tolist()}
+        summary.append(entry)
+    return {"config": {"noise": list(cfg.noise), "seeds": cfg.seeds, "samples": cfg.samples,
+                       "trajectories": cfg.trajectories, "savgol_window": cfg.savgol_window,
+                       "savgol_order": cfg.savgol_order},
+            "parameters": ["m1", "m2", "g"], "summary": summary, "runs": rows}
