@@ -1,9 +1,11 @@
-"""``gridworld``: value iteration, policy iteration and Q-learning on grid maps (homework 5.2).
+"""gridworld: value iteration, policy iteration and Q-learning on grid maps (homework 5.2).
 
 States are given as ROW,COL counted from 1, as the homework does. Run
-``gridworld COMMAND --help`` for each command's options and defaults. Exit status: 0 done,
-2 bad input (one line on stderr, nothing written), 3 done but not converged (a warning on
-stderr; the outputs say ``converged: false``), 130 interrupted.
+"gridworld COMMAND --help" for each command's options and defaults.
+
+Exit status: 0 done; 2 bad input (one line on stderr, nothing written); 3 done but value or
+policy iteration stopped at --max-iter before converging (a warning on stderr, the outputs
+say "converged": false); 130 interrupted; 143 terminated.
 """
 
 from __future__ import annotations
@@ -32,7 +34,8 @@ def _add_rewards(p) -> None:
 def build_parser() -> argparse.ArgumentParser:
     from gridworld import config as c
 
-    p = hcli.Parser(prog=PROG, description=__doc__.split("\n\n")[0])
+    intro, *rest = __doc__.split("\n\n")
+    p = hcli.Parser(prog=PROG, description=intro, epilog="\n\n".join(rest).strip())
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def command(name, text, *configs):
