@@ -859,6 +859,7 @@ pre{background:#f7f7f7;border:1px solid #e3e3e3;padding:.6em;overflow-x:auto;fon
 code{background:#f2f2f2;padding:0 .2em}
 .figs{display:flex;flex-wrap:wrap;gap:1em;align-items:flex-start}
 figure{margin:.5em 0;flex:0 1 calc(50% - .5em);min-width:20em}
+.figs.one figure{flex:0 1 75%}
 figure img{width:100%;height:auto;border:1px solid #eee}
 figcaption{font-size:.85em;color:#555}
 .missing{background:#fff4e5;border-left:4px solid #f0a030;padding:.4em .8em}
@@ -877,14 +878,10 @@ def to_html(blocks: list[Block], root: Path, embed: bool = False) -> str:
     title = next((b.text for b in blocks if b.kind == "h1"), "report")
     nav = [b for b in blocks if b.kind == "h2" and b.anchor]
     body: list[str] = []
-    in_figs = False
-    for b in blocks:
-        if b.kind == "fig" and not in_figs:
-            body.append('<div class="figs">')
-            in_figs = True
-        elif b.kind != "fig" and in_figs:
-            body.append("</div>")
-            in_figs = False
+    for i, b in enumerate(blocks):
+        if b.kind == "fig" and (i == 0 or blocks[i - 1].kind != "fig"):
+            n = next((j for j in range(i, len(blocks)) if blocks[j].kind != "fig"), len(blocks)) - i
+            body.append('<div class="figs">' if n > 1 else '<div class="figs one">')
         if b.kind == "h1":
             body.append(f"<h1>{_inline_html(b.text)}</h1>")
             body.append("<nav>" + "".join(f'<a href="#{n.anchor}">{html.escape(n.text)}</a>'
@@ -908,13 +905,13 @@ def to_html(blocks: list[Block], root: Path, embed: bool = False) -> str:
             src = html.escape(_img_src(root, b.src, embed), quote=True)
             body.append(f'<figure><img src="{src}" alt="{html.escape(b.text, quote=True)}"/>'
                         f"<figcaption>{_inline_html(b.text)}</figcaption></figure>")
+            if i + 1 == len(blocks) or blocks[i + 1].kind != "fig":
+                body.append("</div>")
         elif b.kind == "link":
             body.append(f'<p><a href="{html.escape(b.src, quote=True)}">'
                         f"{_inline_html(b.text)}</a></p>")
         elif b.kind == "pre":
             body.append(f"<pre>{html.escape(b.text)}</pre>")
-    if in_figs:
-        body.append("</div>")
     return ("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\"/>\n"
             "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\"/>\n"
             f"<title>{html.escape(title)}</title>\n<style>{CSS}</style>\n</head>\n<body>\n"

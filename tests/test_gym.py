@@ -127,13 +127,14 @@ def test_si_actions_and_scale():
 
 
 def test_step_before_reset_and_bad_render_mode():
-    env = robolearn.gym.ThrowerTorque()
+    from robokit.errors import InputError
+    from robolearn.gym import ThrowerTorque
+
+    env = ThrowerTorque()
     with pytest.raises(gym.error.ResetNeeded):
         env.step(np.zeros(2))
-    from robokit.errors import InputError
-
     with pytest.raises(InputError, match="render_mode"):
-        robolearn.gym.ThrowerTorque(render_mode="human")
+        ThrowerTorque(render_mode="human")
 
 
 def test_module_form_and_cheap_import():
