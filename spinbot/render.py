@@ -43,3 +43,40 @@ def render_dataset(path: str | os.PathLike, ds: Dataset, model: mujoco.MjModel, 
     info.update(fps=fps, width=width, height=height,
                 render_fps=info["frames"] / max(info["seconds"], 1e-9))
     return info
+
+
+def playback_frames(ds: Dataset, trajectory: int | None = None) -> tuple[np.ndarray, float]:
+    """The joint positions (n, 3) of one trajectory (default: the first) and their period [s],
+    for a viewer playing them in real time."""
+    from robokit.errors import InputError
+
+    traj = ds.trajectories()[0] if trajectory is None else trajectory
+    sel = ds.select(ds.traj == traj)
+    if len(sel) == 0:
+        raise InputError(f"trajectory {traj} is not in the dataset; it has "
+                         f"{', '.join(str(int(k)) for k in ds.trajectories()[:10])}")
+    dt = float(np.median(np.diff(sel.t))) if len(sel) > 1 else 0.002
+    if not (np.isfinite(dt) and dt > 0):
+        dt = 0.002
+    return np.asarray(sel.q, dtype=float), dt
+
+
+def view_frames(model: mujoco.MjModel, ds: Dataset,
+                trajectory: int | None = None) -> tuple[np.ndarray, float]:
+    """The viewer's frames: qpos (n, nq) of the model along one trajectory, and their period."""
+    q, dt = playback_frames(ds, trajectory)
+    qpos = np.tile(model.qpos0, (len(q), 1))
+    qpos[:, :3] = q
+    return qpos, dt
+
+
+def view_dataset(model: mujoco.MjModel, ds: Dataset, *, trajectory: int | None = None,
+                 loop: bool = True, prog: str = "spinbot") -> int:
+    """MuJoCo's interactive viewer on the scene, playing one trajectory in real time (looping
+    unless ``loop=False``) until the window is closed; without a display an InputError says
+    to use ``<prog> render``."""
+    from robokit.viewer import play
+
+    qpos, dt = view_frames(model, ds, trajectory)
+    traj = ds.trajectories()[0] if trajectory is None else trajectory
+    return play(model, qpos, dt, loop=loop, title=f"{prog}: trajectory {traj}", prog=prog)
