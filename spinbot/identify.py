@@ -771,7 +771,7 @@ def simulate_reference(ds: Dataset, overrides, ctrl) -> Dataset:
     q_des = np.stack([ds.q_des[i] for i in idx])
     qd_des = np.stack([ds.qd_des[i] for i in idx])
     sim.reset(q_des[:, 0], qd_des[:, 0])
-    log = sim.split(sim.run(q_des, qd_des))
+    log = sim.run(q_des, qd_des)
     out = {k: np.empty((len(ds), 3)) for k in ("q", "qd", "qdd", "u")}
     for b, i in enumerate(idx):
         for k in out:

@@ -132,7 +132,10 @@ def _manifest(gen, shard_cfg: ShardConfig, shards: list[dict]) -> dict:
     from robokit.config import to_dict
     from spinbot.model import build_model, read_params
 
+    from spinbot.generation import metadata
+
     model = build_model(gen.overrides, scene=False)
+    meta = metadata(gen, read_params(model))
     gen_dict = to_dict(gen)
     gen_dict.pop("threads", None)  # results do not depend on it
     return to_jsonable({
@@ -143,6 +146,8 @@ def _manifest(gen, shard_cfg: ShardConfig, shards: list[dict]) -> dict:
         "trajectories": gen.trajectories,
         "log_dt": float(model.opt.timestep),
         "model": read_params(model).as_dict(),
+        "controller": meta.get("controller"),
+        "integrator": meta.get("integrator"),
         "generator": gen_dict,
         "compression": shard_cfg.compression,
         "shard_seeds": "SeedSequence(generator.seed).spawn(len(shards))[k], first 63 bits",
@@ -292,7 +297,7 @@ def _short(v) -> str:
 
 def _check_same_plan(new: dict, old: dict, out: Path) -> None:
     keys = ("format", "rows", "samples_per_trajectory", "trajectories", "log_dt", "model",
-            "generator", "compression", "shards")
+            "controller", "integrator", "generator", "compression", "shards")
     strip = [{k: v for k, v in s.items() if k in ("file", "trajectories", "rows", "seed")}
              for s in old.get("shards", [])]
     a = {k: new[k] for k in keys}
