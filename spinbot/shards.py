@@ -130,9 +130,8 @@ def _manifest(gen, shard_cfg: ShardConfig, shards: list[dict]) -> dict:
     from robokit import provenance
     from robokit.atomic import to_jsonable
     from robokit.config import to_dict
-    from spinbot.model import build_model, read_params
-
     from spinbot.generation import metadata
+    from spinbot.model import build_model, read_params
 
     model = build_model(gen.overrides, scene=False)
     meta = metadata(gen, read_params(model))
