@@ -57,10 +57,7 @@ def identification_figures(ds: Dataset, cfg, f: Fit, out_dir: str | Path,
         ds = identify.differentiate(ds, cfg.savgol_window, cfg.savgol_order)
     label = f.model if f.method == "ls" else f"{f.model} ({f.method})"
     fits = {}
-    for name in ("rigid", "friction", "full"):
-        if name == f.model and f.method == "ls":
-            continue
-        fits[name] = identify.fit(ds, name, coulomb_deadband=cfg.deadband)
-    fits[label] = f
+    for name in dict.fromkeys(("rigid", "friction", "full", label)):
+        fits[name] = f if name == label else identify.fit(ds, name, coulomb_deadband=cfg.deadband)
     figures = plot_joints(ds, fits, out_dir, title=title)
     return figures, {name: fit.to_dict() for name, fit in fits.items()}
