@@ -786,6 +786,8 @@ def fit_iv(ds: Dataset, model: str | Sequence[str] = "rigid", *, iterations: int
     estimate theta = (Z^T Phi)^-1 Z^T y is iterated to a fixed point, starting from least
     squares. Standard errors: sigma^2 (Z^T Phi)^-1 Z^T Z (Phi^T Z)^-1."""
     terms = parse_terms(model)
+    if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
+        raise InputError(f"IV iterations must be an integer >= 1, got {iterations!r}")
     if "coulomb" in terms or "offset" in terms:
         raise InputError("--method iv supports the terms rigid, viscous, rotor: Coulomb "
                          "friction and offsets are not simulated from the estimate")

@@ -196,3 +196,53 @@ def test_config_validation():
         identify.IdentifyConfig(savgol_window=20)
     with pytest.raises(identify.InputError, match="deadband"):
         identify.IdentifyConfig(deadband=float("nan"))
+
+
+def _positions_only(noise, seed=0, samples=3000, trajectories=2, strip_meta=False):
+    import dataclasses
+
+    ds = generate_dataset(GenerateConfig(samples=samples, trajectories=trajectories, seed=seed,
+                                         noise={"q": noise}, differentiate="savgol"))
+    if strip_meta:  # a log of unknown origin: only the numbers can tell
+        meta = {k: v for k, v in ds.meta.items() if k != "config"}
+        ds = dataclasses.replace(ds, meta=meta)
+    return ds
+
+
+def test_noise_free_positions_recover_the_parameters_within_one_percent():
+    ds = generate_dataset(GenerateConfig(samples=5000, trajectories=4, seed=2))
+    f = identify.fit(identify.differentiate(ds, 21, 3))
+    np.testing.assert_allclose([f.m1, f.m2, f.g], [1.0, 1.5, 9.81], rtol=0.01)
+    assert not any("noisy positions" in v for v in f.verdicts)
+
+
+def test_least_squares_warns_when_regressors_come_from_noisy_positions():
+    for strip in (False, True):
+        f = identify.fit(_positions_only(1e-3, strip_meta=strip))
+        assert any("noisy positions" in v and "--method iv" in v for v in f.verdicts), strip
+    # noisy q but independently measured qd, qdd: no errors-in-variables warning
+    ds = generate_dataset(GenerateConfig(samples=3000, trajectories=2, noise={"q": 1e-3,
+                                                                              "qdd": 0.05}))
+    assert not any("noisy positions" in v for v in identify.fit(ds).verdicts)
+    np.testing.assert_allclose(identify.position_noise(ds), 1e-3, rtol=0.1)
+
+
+def test_iv_is_consistent_where_least_squares_is_biased():
+    cfg = identify.CompareConfig(noise=(1e-3,), seeds=2, samples=2000, trajectories=2)
+    r = identify.compare_methods(cfg)
+    s = r["summary"][0]
+    assert max(s["iv"]["max_abs_z"]) < 3  # IV's errors are within its standard errors
+    assert min(s["ls"]["mean_abs_z"]) > 10  # least squares is far outside its own
+    assert max(s["iv"]["mean_abs_rel_error"]) < 0.05
+    run = r["runs"][0]["iv"]
+    assert run["iterations"] >= 1
+
+
+def test_iv_needs_the_reference():
+    import dataclasses
+
+    ds = generate_dataset(GenerateConfig(samples=300))
+    with pytest.raises(identify.InputError, match="q_des"):
+        identify.fit_iv(dataclasses.replace(ds, q_des=None, qd_des=None))
+    with pytest.raises(identify.InputError, match="iterations"):
+        identify.fit_iv(ds, iterations=0)
