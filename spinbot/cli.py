@@ -224,33 +224,36 @@ def _dataset_path(a) -> Path:
 
 def _identify(a) -> int:
     from robokit.atomic import check_writable, dumps
-    from spinbot import dataset, identify
+    from spinbot import dataset, identify, shards
     from spinbot.identify import IdentifyConfig
 
     cfg = from_args(IdentifyConfig, a)
     path = _dataset_path(a)
+    sharded = shards.is_sharded(path)
+    if sharded and a.plot is not None:
+        raise InputError("--plot draws a dataset file; for a sharded dataset, identify "
+                         "without --plot")
+    if not sharded and a.ray is not None:
+        raise InputError("--ray reads sharded datasets (a folder); this is a file")
+    # the inputs first (cheap), then the output location, then the work
+    if sharded:
+        shards.read_manifest(path)
+    else:
+        ds = dataset.read(path)
+        test = dataset.read(a.test) if a.test is not None else None
     if a.plot is not None:
         from robokit.runfolder import check_run_location
 
         check_run_location(a.plot)
-        check_writable(a.plot / "summary.json")
-    from spinbot import shards
-
-    if shards.is_sharded(path):
-        if a.plot is not None:
-            raise InputError("--plot draws a dataset file; for a sharded dataset, identify "
-                             "without --plot")
+        check_writable(a.plot, folder=True)  # the run is built beside it
+    if sharded:
         with _ray_mapper(a.ray, "identify") as mapper:
             f, result = _identify_shards(path, cfg, a.test, mapper)
     else:
-        if a.ray is not None:
-            raise InputError("--ray reads sharded datasets (a folder); this is a file")
-        ds = dataset.read(path)
-        test = dataset.read(a.test) if a.test is not None else None
         f, result = identify.identify(ds, cfg, test=test, test_label=a.test)
     result["path"] = str(path)
     if a.plot is not None:
-        _write_plots(a, cfg, dataset.read(path), f, result)
+        _write_plots(a, cfg, ds, f, result)
     if a.json:
         print(dumps(result))
     else:
