@@ -308,7 +308,7 @@ def _print_fit(r: dict) -> None:
     if r["method"] == "iv" and "iterations" in info:
         print(f"  IV: {info['iterations']} iterations, "
               + ("converged" if info["converged"] else "not converged")
-              + f"; controller from {info['controller']}")
+              + f"; controller gains from {info['controller']}")
     for v in r["verdicts"]:
         print(f"  verdict: {v}")
     for s in r.get("term_support", []):

@@ -748,35 +748,23 @@ def _nominal_theta(f: Fit, params) -> np.ndarray:
     return np.array([value.get(n, 0.0) for n in f.names], dtype=float)
 
 
-def simulate_reference(ds: Dataset, overrides, ctrl) -> Dataset:
+def simulate_reference(ds: Dataset, overrides) -> Dataset:
     """The dataset's recorded reference (q_des, qd_des) replayed on the model ``overrides``
-    (MuJoCo, one batch of every trajectory), with the recorded controller ``ctrl``; returns
-    the simulated, noise-free q, qd, qdd, u at the dataset's samples."""
-    from spinbot.controller import PDController
-    from spinbot.model import build_model
-    from spinbot.simulator import Simulator
+    (``spinbot.generation.replay``: MuJoCo, every trajectory in one batch, under the digital
+    controller), each trajectory starting at its reference's first state; the simulated,
+    noise-free q, qd, qdd, u at the dataset's samples."""
+    from spinbot.generation import replay
 
     if getattr(ds, "q_des", None) is None:
         raise InputError("--method iv needs the recorded reference q_des, qd_des (a dataset "
                          "from spinbot generate has it; this one does not)")
-    trajs = ds.trajectories()
-    idx = [np.flatnonzero(ds.traj == k) for k in trajs]
-    lengths = {len(i) for i in idx}
-    if len(lengths) != 1:
-        raise InputError("--method iv simulates all trajectories as one batch: they need the "
-                         f"same number of samples, got {sorted(lengths)}")
-    model = build_model(overrides, scene=False)
-    sim = Simulator(model, nsim=len(trajs))
-    sim.controller = PDController(ctrl)  # the controller that ran, not one for the estimate
-    q_des = np.stack([ds.q_des[i] for i in idx])
-    qd_des = np.stack([ds.qd_des[i] for i in idx])
-    sim.reset(q_des[:, 0], qd_des[:, 0])
-    log = sim.run(q_des, qd_des)
-    out = {k: np.empty((len(ds), 3)) for k in ("q", "qd", "qdd", "u")}
-    for b, i in enumerate(idx):
-        for k in out:
-            out[k][i] = log[k][b]
-    return dataclasses.replace(ds, **out)
+    # start every trajectory from its reference, not from its (noisy) logged state: the
+    # instruments must not depend on the sensor noise
+    start = dataclasses.replace(ds, q=ds.q_des, qd=ds.qd_des)
+    try:
+        return replay(start, overrides)
+    except InputError as exc:
+        raise InputError(f"--method iv: simulating the estimate failed: {exc}") from None
 
 
 def fit_iv(ds: Dataset, model: str | Sequence[str] = "rigid", *, iterations: int = 30,
@@ -806,7 +794,7 @@ def fit_iv(ds: Dataset, model: str | Sequence[str] = "rigid", *, iterations: int
             f"m2 = {ls.m2:.3g} kg)"
     history, converged = [f.theta.tolist()], False
     for _ in range(iterations):
-        sim = simulate_reference(ds, _estimate_overrides(f, ctrl, ds, clamp=True), ctrl)
+        sim = simulate_reference(ds, _estimate_overrides(f, ctrl, ds, clamp=True))
         Z = features(sim.q, sim.qd, sim.qdd, terms).reshape(-1, len(ls.theta)) / scale
         M = Z.T @ A
         try:
