@@ -51,6 +51,24 @@ def _add_input(p: argparse.ArgumentParser, what: str, flag: str | None = None) -
                    help=f"{what} the course's recorded dataset, shipped with the package")
 
 
+def _add_playback(p: argparse.ArgumentParser, what: str) -> None:
+    """What render and view show: a dataset's trajectory, or a generated one, on the model."""
+    from spinbot.generation import GenerateConfig
+    from spinbot.model import ModelOverrides
+
+    _add_input(p, what, flag="--data")
+    p.add_argument("--index", type=int, default=None,
+                   help="trajectory index to show (default: the first)")
+    add_options(p.add_argument_group("generated trajectory"), GenerateConfig,
+                only=("samples", "trajectory", "seed"), defaults={"samples": 2000})
+    add_options(p, ModelOverrides, only=("end_effector",))
+
+
+def _add_progress(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="progress bar (default: on when stderr is a terminal)")
+
+
 def _add_ray(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
                    help=f"{what} on Ray, one shard per task: no value starts a local Ray on "
@@ -79,8 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
     shards = g.add_argument_group("sharded datasets")
     add_options(shards, ShardConfig)
     _add_ray(shards, "generate the shards")
-    g.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
-                   help="progress bar (default: on when stderr is a terminal)")
+    _add_progress(g)
 
     i = sub.add_parser("identify", help="least-squares / IV / grey-box identification",
                        description="Identify the Spinbot's inverse dynamics from a dataset. "
@@ -99,24 +116,14 @@ def build_parser() -> argparse.ArgumentParser:
     _add_ray(i, "read the shards")
 
     r = sub.add_parser("render", help="play back a dataset (or a generated trajectory) as video")
-    _add_input(r, "play back", flag="--data")
-    r.add_argument("--index", type=int, default=None,
-                   help="trajectory index to show (default: the first)")
-    add_options(r.add_argument_group("generated trajectory"), GenerateConfig,
-                only=("samples", "trajectory", "seed"), defaults={"samples": 2000})
-    add_options(r, ModelOverrides, only=("end_effector",))
+    _add_playback(r, "play back")
     hcli.add_video_args(r, 10, "one frame every STRIDE samples (10 at 500 Hz = 50 fps, real time)")
 
     v = sub.add_parser("view", help="play a dataset's trajectory in MuJoCo's interactive viewer",
                        description="Open MuJoCo's viewer on the Spinbot scene playing a "
                                    "dataset's trajectory in real time, looping. Needs a display; "
                                    "without one, use `spinbot render`.")
-    _add_input(v, "view", flag="--data")
-    v.add_argument("--index", type=int, default=None,
-                   help="trajectory index to show (default: the first)")
-    add_options(v.add_argument_group("generated trajectory"), GenerateConfig,
-                only=("samples", "trajectory", "seed"), defaults={"samples": 2000})
-    add_options(v, ModelOverrides, only=("end_effector",))
+    _add_playback(v, "view")
     v.add_argument("--no-loop", dest="loop", action="store_false",
                    help="play once instead of looping")
 
@@ -126,8 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_options(c, CompareConfig)
     c.add_argument("--json", action="store_true", help="print JSON (every run and the summary)")
-    c.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
-                   help="progress bar (default: on when stderr is a terminal)")
+    _add_progress(c)
 
     b = sub.add_parser("bench", help="generation throughput vs bare physics and a Python loop")
     add_options(b, BenchConfig)

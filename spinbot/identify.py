@@ -204,10 +204,7 @@ class IdentifyConfig:
             raise InputError(f"iv_iterations must be >= 1, got {self.iv_iterations}")
         if not (math.isfinite(self.iv_tol) and self.iv_tol > 0):
             raise InputError(f"iv_tol must be a finite value > 0, got {self.iv_tol}")
-        if self.method == "iv" and "coulomb" in terms:
-            raise InputError("--method iv supports the terms rigid, viscous, rotor: Coulomb "
-                             "friction and offsets are not simulated from the estimate")
-        if self.method == "iv" and "offset" in terms:
+        if self.method == "iv" and ("coulomb" in terms or "offset" in terms):
             raise InputError("--method iv supports the terms rigid, viscous, rotor: Coulomb "
                              "friction and offsets are not simulated from the estimate")
 
