@@ -28,6 +28,7 @@ Without Ray installed every entry point raises :class:`robokit.errors.InputError
 from __future__ import annotations
 
 import contextlib
+import inspect
 import logging
 import os
 import socket
@@ -92,14 +93,24 @@ def _probe(address: str, timeout: float = 5.0) -> None:
 
 
 @contextlib.contextmanager
-def session(address: str | None = None, *, num_cpus: int | None = None) -> Iterator[Session]:
+def session(address: str | None = None, *, num_cpus: int | None = None,
+            warm: Callable[[int], Any] | None = None) -> Iterator[Session]:
     """A Ray session for the block: local (``address`` None and no ``RAY_ADDRESS``) with
-    ``num_cpus`` CPUs (default: this machine's), or joined to the cluster at ``address``."""
+    ``num_cpus`` CPUs (default: this machine's), or joined to the cluster at ``address``.
+
+    ``warm``: run ``warm(i)`` once per CPU of the cluster as one-CPU tasks before the block
+    (e.g. import MuJoCo and compile a model in every worker process); its time is part of
+    ``startup_s``, so the work in the block is timed without the workers' start-up."""
     ray = require_ray()
     if num_cpus is not None and (not isinstance(num_cpus, int) or num_cpus < 1):
         raise InputError(f"num_cpus must be an integer >= 1, got {num_cpus!r}")
     if ray.is_initialized():
-        yield _describe(ray, local=False, startup_s=0.0)
+        t0 = time.perf_counter()
+        if warm is not None:
+            cpus = int(ray.cluster_resources().get("CPU", 1))
+            map_ordered(warm, range(max(cpus, 1)), progress=False, max_retries=0,
+                        name=lambda i: f"warm-up task {i}")
+        yield _describe(ray, local=False, startup_s=time.perf_counter() - t0)
         return
     target = _resolve(address)
     kwargs: dict[str, Any] = {"logging_level": logging.ERROR, "log_to_driver": False,
@@ -125,9 +136,12 @@ def session(address: str | None = None, *, num_cpus: int | None = None) -> Itera
                 "--address=HEAD:6379` on the other nodes), or give --ray no value for a local Ray")
         raise InputError(f"cannot start or join {where}: {' '.join(str(exc).split())[:300]}"
                          f"{hint}") from exc
-    startup = time.perf_counter() - t0
     try:
-        yield _describe(ray, local=target is None, startup_s=startup)
+        if warm is not None:
+            cpus = int(ray.cluster_resources().get("CPU", 1))
+            map_ordered(warm, range(max(cpus, 1)), progress=False, max_retries=0,
+                        name=lambda i: f"warm-up task {i}")
+        yield _describe(ray, local=target is None, startup_s=time.perf_counter() - t0)
     finally:
         ray.shutdown()
 
@@ -172,6 +186,10 @@ def map_ordered(fn: Callable[[Any], Any], items: Sequence[Any], *, num_cpus: flo
     if not num_cpus > 0:
         raise InputError(f"num_cpus must be > 0, got {num_cpus!r}")
     items = list(items)
+    if not inspect.isfunction(fn):  # a partial or another callable: ray.remote wants a function
+        def call(item, fn=fn):
+            return fn(item)
+        fn = call
     remote = ray.remote(num_cpus=num_cpus, max_retries=max_retries, retry_exceptions=True)(fn)
     refs = [remote.remote(item) for item in items]
     index = {ref: i for i, ref in enumerate(refs)}
@@ -213,3 +231,17 @@ def map_ordered(fn: Callable[[Any], Any], items: Sequence[Any], *, num_cpus: flo
         raise TaskFailed(f"{first[1]} failed after {max_retries + 1} attempts: {first[2]}{more}; "
                          f"{len(items) - len(failed)} of {len(items)} finished", failed, results)
     return results
+
+
+#: ``--ray`` absent: run on this machine without Ray
+NO_RAY = False
+
+
+def add_option(parser, what: str = "one task per trial") -> None:
+    """``--ray [ADDRESS]`` on a command: absent -> ``False`` (no Ray); no value -> ``None``
+    (a local Ray on this machine's CPUs, or ``RAY_ADDRESS``); a value -> that cluster."""
+    parser.add_argument(
+        "--ray", nargs="?", const=None, default=NO_RAY, metavar="ADDRESS",
+        help=f"run on Ray ({what}): no value starts a local Ray on this machine's CPUs "
+             "(or joins RAY_ADDRESS if set); 'auto' or HOST:PORT joins a running cluster; "
+             f"results are the same bit for bit (default: no Ray; needs {INSTALL})")

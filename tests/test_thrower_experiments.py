@@ -1,9 +1,19 @@
-"""thrower.experiments and thrower.exploration: the sweeps, their summaries and figures."""
+"""thrower.experiments and thrower.exploration: sweeps here and on Ray, summaries, run files."""
+
+import json
 
 import numpy as np
 import pytest
 
-from thrower.task import ThrowTask
+from robokit import cluster
+from robokit.atomic import dumps
+from robokit.errors import InputError
+from thrower import experiments, exploration
+from thrower.search import SearchConfig, run_many
+from thrower.task import ThrowConfig, ThrowTask
+
+SMALL = experiments.SweepConfig(trials=2, iterations=3, episodes=5)
+KEYS = ("returns", "mean_return", "mu", "sigma", "diverged_at", "best_return", "best_theta")
 
 
 @pytest.fixture(scope="module")
@@ -11,11 +21,115 @@ def task():
     return ThrowTask()
 
 
-def test_exploration_comparison_runs(task):
-    from thrower.exploration import compare, matched_noise
+@pytest.fixture(scope="session")
+def ray_session():
+    """One local Ray (2 CPUs) per test session; reuses the one another test file started."""
+    pytest.importorskip("ray")
+    with cluster.session(num_cpus=2) as s:
+        yield s
 
-    s = matched_noise(task, 10.0, np.random.default_rng(0))
+
+def same(a, b) -> bool:
+    return all(np.array_equal(np.asarray(a[k]), np.asarray(b[k]), equal_nan=True) for k in KEYS)
+
+
+def test_the_homework_sweep_on_ray_equals_the_local_one_bit_for_bit(task, ray_session):
+    configs = {**experiments.homework_configs(SMALL), **experiments.compare_configs(SMALL)}
+    local = experiments.run_configs(configs, task)
+    on_ray = experiments.run_configs(configs, task, ray=None)
+    assert list(on_ray) == list(configs)
+    for key in configs:
+        assert same(local[key], on_ray[key]), key
+    # and each equals its configuration run alone here (side by side changes nothing)
+    (alone,) = run_many([configs["cmaes"]], task.rewards, task.n_weights)
+    assert same(alone, local["cmaes"])
+
+
+def test_exploration_on_ray_equals_the_local_one(task, ray_session):
+    cfg = exploration.ExploreConfig(trials=2, iterations=3, episodes=8)
+    a = exploration.compare(task, cfg)
+    b = exploration.compare(task, cfg, ray=None)
+    for k in ("parameter", "action"):
+        assert a["curves"][k].shape == (2, 3) and np.all(np.isfinite(a["curves"][k]))
+        assert np.array_equal(a["curves"][k], b["curves"][k])
+    assert a["spread_at_start"] == b["spread_at_start"]
+    # a trial does not depend on how many run: trial 0 of 2 is trial 0 of 1
+    one = exploration.compare(task, exploration.ExploreConfig(trials=1, iterations=3, episodes=8))
+    assert np.array_equal(one["curves"]["action"][0], a["curves"]["action"][0])
+
+
+def test_matched_noise_is_small_and_positive(task):
+    s = exploration.matched_noise(task, 10.0, np.random.default_rng(0))
     assert 0 < s < 1
-    r = compare(task, iterations=3, episodes=8, trials=1)
-    for c in r["curves"].values():
-        assert c.shape == (1, 3) and np.all(np.isfinite(c))
+
+
+def test_summaries_are_strict_json_and_say_why_a_value_is_missing():
+    cfg = SearchConfig(trials=2, iterations=3, episodes=4)
+    (r,) = run_many([cfg], lambda th: np.full(len(th), -np.inf), 10)  # every trial diverges
+    s = experiments.summarize({"x": r})["x"]
+    assert s["final_mean_return"] is None and s["best_return"] is None and s["best_theta"] is None
+    assert "every trial diverged" in s["why"] and "no episode had a finite return" in s["why"]
+    json.loads(dumps(s))  # strict: no NaN or Infinity
+    best = experiments.best_of({"x": s})
+    assert best["theta"] is None and "no configuration" in best["why"]
+
+
+def test_curves_round_trip_and_iteration_thetas(tmp_path, task):
+    cfg = SMALL.search(alpha=0.4)
+    res = experiments.run_configs({"run": cfg}, task)
+    experiments.save_curves(res, tmp_path / experiments.CURVES)
+    back = experiments.load_curves(tmp_path / experiments.CURVES)
+    for name in experiments.CURVE_ARRAYS:
+        assert np.array_equal(back["run"][name], res["run"][name], equal_nan=True)
+    thetas, labels = experiments.iteration_thetas(tmp_path, [0, 3])
+    assert np.array_equal(thetas[0], np.zeros(10)) and np.array_equal(thetas[1], res["run"]["mu"][0, 3])
+    with pytest.raises(InputError, match="outside 0..3"):
+        experiments.iteration_thetas(tmp_path, [4])
+    (tmp_path / "bad.npz").write_bytes(b"not a zip")
+    with pytest.raises(InputError, match="not a thrower curves file"):
+        experiments.load_curves(tmp_path / "bad.npz")
+
+
+def test_load_theta_refuses_what_is_not_a_theta(tmp_path):
+    p = tmp_path / "best_theta.json"
+    for text, word in (("{}", "not a theta file"), ('{"theta": [1, 2]}', "10 finite numbers"),
+                       ('{"theta": [null, 0, 0, 0, 0, 0, 0, 0, 0, 0]}', "10 finite numbers"),
+                       ("[", "not a theta file")):
+        p.write_text(text)
+        with pytest.raises(InputError, match=word):
+            experiments.load_theta(tmp_path)
+    with pytest.raises(InputError, match="no such file"):
+        experiments.load_theta(tmp_path / "missing.json")
+    p.write_text(json.dumps({"theta": list(range(10))}))
+    assert experiments.load_theta(p).tolist() == list(range(10))
+
+
+def test_homework_writes_only_what_its_parts_make(tmp_path, task):
+    doc = experiments.homework(tmp_path, task, SMALL, parts=("compare",))
+    assert set(doc["configurations"]) == set(experiments.compare_configs())
+    assert doc["figures"] == ["e_learned_sigma.png", "compare_methods.png"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        ["best_theta.json", "curves.npz", "summary.json", *doc["figures"]])
+    assert doc["best"]["return"] == max(s["best_return"] for s in doc["configurations"].values())
+    with pytest.raises(InputError, match="parts"):
+        experiments.homework(tmp_path, task, SMALL, parts=("b",))
+
+
+@pytest.mark.parametrize("kw,word", [(dict(trials=0), "trials"), (dict(seed=-1), "seed"),
+                                     (dict(episodes=2.5), "episodes")])
+def test_sweep_config_refuses_bad_values(kw, word):
+    with pytest.raises(InputError, match=word):
+        experiments.SweepConfig(**kw)
+
+
+@pytest.mark.parametrize("kw,word", [(dict(sigma=0.0), "sigma"), (dict(sigma=1e9), "unstable"),
+                                     (dict(epsilon=-1.0), "epsilon"), (dict(trials=0), "trials")])
+def test_explore_config_refuses_bad_values(kw, word):
+    with pytest.raises(InputError, match=word):
+        exploration.ExploreConfig(**kw)
+
+
+def test_ray_tasks_get_one_thread_and_the_same_task(task):
+    tc = ThrowConfig(measure="closest")
+    t = experiments._worker_task(tc)
+    assert t.config == tc and experiments._worker_task(tc) is t

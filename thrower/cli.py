@@ -1,336 +1,333 @@
 """``thrower``: DMP ball throwing on MuJoCo with episodic policy search (homework 5.3).
 
-Run ``thrower COMMAND --help`` for options, units and defaults.
+Run ``thrower COMMAND --help`` for options, units and defaults. The options come from the
+config dataclasses (``ThrowConfig``, ``SearchConfig``, ``SweepConfig``, ``ExploreConfig``,
+``TuneConfig``): a command parses them, builds the configs (which check every value), calls
+the library and writes a run folder whose ``run.json`` records every config field, the
+package versions and the command line. ``--out`` names a run folder: it is replaced as a whole
+when the run succeeds and left as it was otherwise.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from robokit import cli as hcli
-from robokit.atomic import to_jsonable, write_json
+from robokit import cluster
+from robokit.atomic import dumps, to_jsonable
+from robokit.config import add_options, from_args
 from robokit.errors import InputError
+from robokit.runfolder import run_folder
 
 PROG = "thrower"
 
 
-def _theta(text: str) -> list[float]:
-    return hcli.floats(text, None, "theta")
+def _ints(text: str) -> list[int]:
+    try:
+        return [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
 
 
-def _task_args(p):
-    p.add_argument("--substeps", type=int, default=3,
-                   help="physics steps per 0.01 s control step (timestep 0.01/substeps s)")
-    p.add_argument("--no-gravity-compensation", action="store_true",
-                   help="let gravity act on the arm (default: compensated, as the course's toy)")
-    p.add_argument("--torque-limit", type=float, default=None, help="|u| limit per joint [N m]")
-    p.add_argument("--measure", choices=("final", "closest", "height"), default="final",
-                   help="target measure: ball at the last sample (course), closest approach, "
-                        "or where it comes down through the target's height")
-    p.add_argument("--threads", type=int, default=0, help="rollout threads (0: all CPUs)")
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
+    return v
 
 
-def _task(a):
-    from thrower.task import ThrowConfig, ThrowTask
+# ---------------------------------------------------------------------------- option groups
+def _task_options(p) -> None:
+    from thrower.task import ThrowConfig
 
-    return ThrowTask(ThrowConfig(substeps=a.substeps,
-                                 gravity_compensation=not a.no_gravity_compensation,
-                                 torque_limit=a.torque_limit, measure=a.measure,
-                                 threads=a.threads))
+    add_options(p.add_argument_group("task (ThrowConfig; unset: the model's value)"), ThrowConfig)
 
 
-def _search_args(p):
-    p.add_argument("--method", default="pg", help="pg | natural | reps | cmaes")
-    p.add_argument("--alpha", type=float, default=0.1, help="learning rate (pg, natural)")
-    p.add_argument("--baseline", default="mean", help="none | mean | optimal")
-    p.add_argument("--learn-sigma", action="store_true", help="also learn sigma (pg, natural)")
-    p.add_argument("--alpha-sigma", type=float, default=None,
-                   help="learning rate for sigma (default: --alpha; 0.01 is stable here)")
-    p.add_argument("--epsilon", type=float, default=0.5, help="REPS: KL bound per iteration")
-    p.add_argument("--sigma0", type=float, default=10.0, help="initial sigma per weight")
-    p.add_argument("--sigma-min", type=float, default=1.0, help="lower bound on a learned sigma")
-    p.add_argument("--episodes", type=int, default=25, help="episodes per iteration")
-    p.add_argument("--iterations", type=int, default=100, help="iterations")
-    p.add_argument("--trials", type=int, default=10, help="independent trials")
-    p.add_argument("--seed", type=int, default=0, help="master seed")
+def _config_options(cls) -> Callable:
+    def add(p) -> None:
+        add_options(p.add_argument_group(f"{cls.__name__}"), cls)
+    return add
 
 
-def _theta_source(p) -> None:
+def _run_options(p) -> None:
+    g = p.add_argument_group("run")
+    g.add_argument("--out", type=Path, required=True,
+                   help="run folder to write (new, empty, or an earlier run folder, which is "
+                        "replaced as a whole on success and kept if the run fails)")
+    g.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="progress bar (default: on a terminal)")
+    cluster.add_option(g)
+
+
+def _theta_options(p) -> None:
     src = p.add_mutually_exclusive_group()
-    src.add_argument("--theta", type=_theta, default=None, metavar="W1,...,W10",
-                     help="the 10 DMP weights (default: zeros)")
-    src.add_argument("--from", dest="from_path", type=Path, default=None,
+    src.add_argument("--theta", type=lambda s: hcli.floats(s, None, "theta"), default=None,
+                     metavar="W1,...,W10", help="the 10 DMP weights (default: zeros)")
+    src.add_argument("--from", dest="from_path", type=Path, default=None, metavar="PATH",
                      help="a best_theta.json, or a run folder (train/homework output) holding one")
 
 
-def _protocol_args(p, iterations: int = 100, trials: int = 10) -> None:
-    p.add_argument("--out", type=Path, required=True, help="output folder")
-    p.add_argument("--trials", type=int, default=trials, help="independent trials")
-    p.add_argument("--iterations", type=int, default=iterations, help="iterations per trial")
-    p.add_argument("--episodes", type=int, default=25, help="episodes (rollouts) per iteration")
-    p.add_argument("--seed", type=int, default=0, help="master seed")
+def _json_option(p) -> None:
+    p.add_argument("--json", action="store_true", help="print strict JSON instead of text")
+
+
+def _homework_options(p) -> None:
+    p.add_argument("--compare", action=argparse.BooleanOptionalAction, default=True,
+                   help="also run the method comparison (default: on)")
+
+
+def _render_options(p) -> None:
+    hcli.add_video_args(p, 2, "render every STRIDE-th 100 Hz sample; the video plays in real time")
+    p.add_argument("--iterations", type=_ints, default=None, metavar="I1,I2,...",
+                   help="with --from a run folder: also show the mean throw (mu) at these "
+                        "iterations of the best configuration, to show learning")
+    p.add_argument("--grid", action="store_true",
+                   help="with --iterations: show the throws side by side in a grid, in sync, "
+                        "instead of one after another")
+
+
+def _view_options(p) -> None:
+    p.add_argument("--loop", action=argparse.BooleanOptionalAction, default=True,
+                   help="replay the throw until the window is closed (default: on)")
+
+
+def _bench_options(p) -> None:
+    p.add_argument("--batch", type=_positive_int, default=250, help="rollouts per call (default: 250)")
+    p.add_argument("--repeats", type=_positive_int, default=3,
+                   help="timed repeats; the best is reported (default: 3)")
+    _json_option(p)
+    p.add_argument("--render", action="store_true", help="also measure rendered frames/s at 640x480")
+
+
+def _commands():
+    from thrower.experiments import SweepConfig
+    from thrower.exploration import ExploreConfig
+    from thrower.search import SearchConfig
+    from thrower.tune import TuneConfig
+
+    return {
+        "rollout": ("one throw: reward and where the ball ends up",
+                    [_theta_options, _json_option]),
+        "train": ("one configuration of episodic policy search",
+                  [_config_options(SearchConfig), _run_options]),
+        "homework": ("5.3b-e and the method comparison: curves, summary, figures",
+                     [_config_options(SweepConfig), _homework_options, _run_options]),
+        "compare": ("the method comparison only (PG, natural, REPS, CMA-ES)",
+                    [_config_options(SweepConfig), _run_options]),
+        "explore": ("5.4a: parameter-space vs action-space exploration",
+                    [_config_options(ExploreConfig), _run_options]),
+        "tune": ("Ray Tune over alpha, alpha_sigma, sigma0, episodes (CMA-ES: sigma0, "
+                 "population) at a budget of episodes per trial (always on Ray)",
+                 [_config_options(TuneConfig), _run_options]),
+        "render": ("offscreen video of a throw (MP4 H.264 or GIF)",
+                   [_theta_options, _render_options]),
+        "view": ("play a throw in MuJoCo's interactive viewer (needs a display)",
+                 [_theta_options, _view_options]),
+        "bench": ("rollouts/s of rewards() vs bare Batch.rollout vs a Python loop",
+                  [_bench_options]),
+    }
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = hcli.Parser(prog=PROG, description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    fmt = argparse.ArgumentDefaultsHelpFormatter
-    r = sub.add_parser("rollout", help="one throw: reward and where the ball ends up",
-                       formatter_class=fmt)
-    _theta_source(r)
-    r.add_argument("--json", action="store_true", help="print JSON")
-    _task_args(r)
-
-    t = sub.add_parser("train", help="one configuration of episodic policy search",
-                       formatter_class=fmt)
-    _search_args(t)
-    _task_args(t)
-    t.add_argument("--out", type=Path, required=True, help="output folder")
-    t.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
-                   help="progress bar (default: on a terminal)")
-
-    h = sub.add_parser("homework", help="5.3b-e and the method comparison: curves, summary, figures",
-                       formatter_class=fmt)
-    _protocol_args(h)
-    h.add_argument("--no-compare", action="store_true", help="skip the method comparison")
-    h.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
-                   help="progress bar (default: on a terminal)")
-    _task_args(h)
-
-    c = sub.add_parser("compare", help="the method comparison only (PG, natural, REPS, CMA-ES)",
-                       formatter_class=fmt)
-    _protocol_args(c)
-    c.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
-                   help="progress bar (default: on a terminal)")
-    _task_args(c)
-
-    v = sub.add_parser("render", help="offscreen video of a throw (MP4 H.264 or GIF)",
-                       formatter_class=fmt)
-    _theta_source(v)
-    hcli.add_video_args(v, 2, "render every STRIDE-th 100 Hz sample; the video plays in real time")
-    v.add_argument("--iterations", default=None, metavar="I1,I2,...",
-                   help="with --from a run folder: also show the mean throw (mu) at these "
-                        "iterations of the best configuration, to show learning")
-    v.add_argument("--grid", action="store_true",
-                   help="with --iterations: show the throws side by side in a grid, in sync, "
-                        "instead of one after another")
-    _task_args(v)
-
-    x = sub.add_parser("explore", help="5.4a: parameter-space vs action-space exploration",
-                       formatter_class=fmt)
-    _protocol_args(x, iterations=60, trials=5)
-    x.add_argument("--sigma", type=float, default=10.0, help="parameter noise std per weight")
-    _task_args(x)
-
-    b = sub.add_parser("bench", help="rollouts/s of rewards() vs bare Batch.rollout vs a Python loop",
-                       formatter_class=fmt)
-    b.add_argument("--batch", type=int, default=250, help="rollouts per call")
-    b.add_argument("--repeats", type=int, default=3)
-    b.add_argument("--json", action="store_true")
-    b.add_argument("--render", action="store_true", help="also measure rendered frames/s at 640x480")
-    _task_args(b)
+    for name, (text, adders) in _commands().items():
+        c = sub.add_parser(name, help=text, description=text,
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        for add in [*adders, _task_options]:
+            add(c)
     return p
 
 
-def _load_theta(path: Path) -> np.ndarray:
-    if path.is_dir():
-        path = path / "best_theta.json"
-    if not path.is_file():
-        raise InputError(f"{path}: no such file")
-    try:
-        return np.asarray(json.loads(path.read_text())["theta"], dtype=float)
-    except (KeyError, ValueError, TypeError) as exc:
-        raise InputError(f"{path}: not a theta file ({exc})") from exc
+# ---------------------------------------------------------------------------- helpers
+def _task_config(a):
+    from thrower.task import ThrowConfig
+
+    return from_args(ThrowConfig, a)
 
 
+def _theta(a, task) -> tuple[np.ndarray, str]:
+    from thrower.experiments import load_theta
+
+    if a.from_path is not None:
+        return load_theta(a.from_path, task.n_weights), f"best throw from {a.from_path.name}"
+    if a.theta is not None:
+        theta = np.asarray(a.theta, dtype=float)
+        if theta.shape != (task.n_weights,):
+            raise InputError(f"--theta: expected {task.n_weights} values, got {theta.size}")
+        if not np.all(np.isfinite(theta)):
+            raise InputError("--theta has non-finite values (NaN or inf)")
+        return theta, ""
+    return np.zeros(task.n_weights), "theta = 0"
+
+
+def _progress(a) -> bool:
+    return hcli.progress_enabled(a.progress)
+
+
+def _g(v, spec: str = ".4g") -> str:
+    return "none" if v is None else format(v, spec)
+
+
+# ---------------------------------------------------------------------------- commands
 def _cmd_rollout(a) -> int:
-    task = _task(a)
-    theta = (_load_theta(a.from_path) if a.from_path else
-             np.asarray(a.theta if a.theta is not None else np.zeros(10), dtype=float))
-    if theta.shape != (10,):
-        raise InputError(f"theta must have 10 values, got {theta.size}")
-    if not np.all(np.isfinite(theta)):
-        raise InputError("theta has non-finite values")
+    from thrower.task import ThrowTask
+
+    task = ThrowTask(_task_config(a))
+    theta, _ = _theta(a, task)
     r = task.rollout(theta[None])
-    res = {"theta": theta.tolist(), "reward": float(r["reward"][0]),
-           "distance_to_target": float(r["distance"][0]),
-           "ball_final": r["ball_pos"][0, -1].tolist(),
-           "ball_at_release": r["ball_pos"][0, task.config.release_step].tolist(),
-           "unstable": bool(r["unstable"][0]),
-           "effort": float(np.sum(r["u"][0] ** 2))}
+    res = {"theta": theta.tolist(), "reward": float(r.reward[0]),
+           "distance_to_target": float(r.distance[0]), "ball_final": r.ball_final[0].tolist(),
+           "ball_at_release": r.ball_pos[0, task.config.release_step].tolist(),
+           "unstable": bool(r.unstable[0]), "effort": float(r.effort[0]),
+           "target": task.target.tolist(), "measure": task.config.measure}
     if a.json:
-        print(json.dumps(res))
-    else:
-        print(f"reward {res['reward']:.6g}; ball at t = 0.99 s: x = {res['ball_final'][0]:.3f} m, "
-              f"z = {res['ball_final'][1]:.3f} m; {res['distance_to_target']:.3f} m from the "
-              f"target (2, 1)" + ("; UNSTABLE simulation" if res["unstable"] else ""))
+        print(dumps(res))
+        return 0
+    x, z = res["ball_final"]
+    tx, tz = res["target"]
+    print(f"reward {res['reward']:.6g}; ball at t = {r.time[0, -1]:.2f} s: x = {x:.3f} m, "
+          f"z = {z:.3f} m; {res['distance_to_target']:.3f} m from the target ({tx:g}, {tz:g})"
+          + ("; UNSTABLE simulation" if res["unstable"] else ""))
     return 0
 
 
 def _cmd_train(a) -> int:
     from thrower import experiments
-    from thrower.search import SearchConfig, run_many
+    from thrower.search import SearchConfig
 
-    cfg = SearchConfig(method=a.method, alpha=a.alpha, baseline=a.baseline,
-                       learn_sigma=a.learn_sigma, alpha_sigma=a.alpha_sigma, epsilon=a.epsilon,
-                       sigma0=a.sigma0, sigma_min=a.sigma_min,
-                       episodes=a.episodes, iterations=a.iterations, trials=a.trials, seed=a.seed)
-    task = _task(a)
-    t0 = time.perf_counter()
-    (res,) = run_many([cfg], task.rewards, task.dmp.n_weights,
-                      progress=hcli.progress_enabled(a.progress))
-    dt = time.perf_counter() - t0
-    results = {"run": res}
-    experiments.save_curves(results, a.out / "curves.npz")
-    fig = experiments.plot_curves(results, ["run"], a.out / "curve.png", cfg.name)
-    summary = experiments.summarize(results)["run"]
-    summary.update(seconds=dt, figure=fig)
-    write_json(a.out / "summary.json", summary)
-    write_json(a.out / "best_theta.json", {"theta": summary["best_theta"],
-                                            "return": summary["best_return"]})
-    fm = summary["final_mean_return"]
-    print(f"{cfg.name}: final mean return {fm if fm is None else f'{fm:.4g}'}, best "
-          f"{summary['best_return']:.4g}, diverged {summary['diverged_trials']}/{cfg.trials}, "
-          f"{dt:.1f} s -> {a.out}")
+    cfg, task = from_args(SearchConfig, a), _task_config(a)
+    with run_folder(a.out, configs={"search": cfg, "task": task}, command=a.command_line) as tmp:
+        s = experiments.train(tmp, cfg, task, ray=a.ray, progress=_progress(a))
+    print(f"{cfg.name}: final mean return {_g(s['final_mean_return'])}, best "
+          f"{_g(s['best_return'])}, diverged {s['diverged_trials']}/{cfg.trials}, "
+          f"{s['seconds']:.1f} s -> {a.out}")
     return 0
 
 
-def _cmd_homework(a, compare_only=False) -> int:
+def _print_sweep(doc: dict, out: Path) -> None:
+    for key, s in doc["configurations"].items():
+        ci = s["final_ci95"]
+        print(f"  {key:<32} final {_g(s['final_mean_return'], '11.4g')}"
+              + (f"  95% CI [{ci[0]:.4g}, {ci[1]:.4g}]" if ci else "")
+              + f"  diverged {s['diverged_trials']}  best {_g(s['best_return'])}")
+    t = doc["timing_s"]
+    for part in ("homework", "compare"):
+        if f"{part}_sweep" in t:
+            print(f"  {part} sweep: {t[f'rollouts_{part}']} rollouts in {t[f'{part}_sweep']:.1f} s")
+    if "ray_startup" in t:
+        print(f"  Ray start-up: {t['ray_startup']:.1f} s (not counted above)")
+    print(f"  results in {out}")
+
+
+def _sweep(a, parts: Sequence[str]) -> int:
     from thrower import experiments
 
-    for n in ("trials", "iterations", "episodes"):
-        if getattr(a, n) < 1:
-            raise InputError(f"--{n} must be >= 1")
-    task = _task(a)
-    prog = hcli.progress_enabled(a.progress)
-    if compare_only:
-        from thrower.search import run_many
-
-        cfgs = experiments.compare_configs(a.trials, a.iterations, a.episodes, a.seed)
-        res = dict(zip(cfgs, run_many(list(cfgs.values()), task.rewards, 10, progress=prog),
-                       strict=True))
-        experiments.plot_curves(res, list(cfgs), a.out / "compare_methods.png", "methods")
-        experiments.save_curves(res, a.out / "curves.npz")
-        doc = {"configurations": experiments.summarize(res)}
-        write_json(a.out / "summary.json", doc)
-    else:
-        doc = experiments.homework(a.out, task, trials=a.trials, iterations=a.iterations,
-                                   episodes=a.episodes, seed=a.seed, compare=not a.no_compare,
-                                   progress=prog)
-    for key, s in doc["configurations"].items():
-        fm = s["final_mean_return"]
-        ci = s["final_ci95"]
-        print(f"  {key:<32} final {fm if fm is None else f'{fm:11.4g}'}"
-              + (f"  95% CI [{ci[0]:.4g}, {ci[1]:.4g}]" if ci else "")
-              + f"  diverged {s['diverged_trials']}  best {s['best_return']:.4g}")
-    if "timing_s" in doc:
-        print(f"  sweep: {doc['timing_s']['rollouts_homework']} rollouts in "
-              f"{doc['timing_s']['homework_sweep']:.1f} s; results in {a.out}")
+    sweep, task = from_args(experiments.SweepConfig, a), _task_config(a)
+    with run_folder(a.out, configs={"sweep": sweep, "task": task,
+                                    "parts": {"parts": list(parts)}}, command=a.command_line) as tmp:
+        doc = experiments.homework(tmp, task, sweep, parts=parts, ray=a.ray,
+                                   progress=_progress(a))
+    _print_sweep(doc, a.out)
     return 0
 
 
-def _cmd_render(a) -> int:
-    from thrower.render import render_throws
-
-    task = _task(a)
-    if a.stride < 1:
-        raise InputError("--stride must be >= 1")
-    from robokit import video
-
-    video.check_path(a.out)
-    video.check_size(a.width, a.height, task.model)
-    thetas, labels = [], []
-    if a.iterations is not None:
-        if a.from_path is None or not a.from_path.is_dir():
-            raise InputError("--iterations needs --from a run folder")
-        thetas, labels = _iteration_thetas(a.from_path, a.iterations)
-    if a.from_path is not None:
-        thetas.append(_load_theta(a.from_path))
-        labels.append(f"best throw from {a.from_path.name}")
-    elif a.theta is not None:
-        thetas.append(np.asarray(a.theta, dtype=float))
-        labels.append("")
-    else:
-        thetas.append(np.zeros(10))
-        labels.append("theta = 0")
-    for th in thetas:
-        if th.shape != (10,) or not np.all(np.isfinite(th)):
-            raise InputError("theta must have 10 finite values")
-    if a.grid:
-        if a.iterations is None:
-            raise InputError("--grid needs --iterations")
-        from thrower.render import render_grid
-
-        info = render_grid(a.out, task, thetas, labels, width=a.width, height=a.height,
-                           stride=a.stride, text=not a.no_text)
-    else:
-        info = render_throws(a.out, task, thetas, labels, width=a.width, height=a.height,
-                             stride=a.stride, text=not a.no_text)
-    print(f"wrote {info['path']}: {info['frames']} frames {a.width}x{a.height} at "
-          f"{info['fps']:.0f} fps, rendered at {info['render_fps']:.1f} frames/s")
-    return 0
+def _cmd_homework(a) -> int:
+    return _sweep(a, ("homework", "compare") if a.compare else ("homework",))
 
 
-def _iteration_thetas(run: Path, spec: str):
-    import json
-
-    try:
-        its = [int(x) for x in spec.split(",")]
-    except ValueError:
-        raise InputError(f"--iterations must be integers, got {spec!r}") from None
-    summary = json.loads((run / "summary.json").read_text()) if (run / "summary.json").is_file() \
-        else None
-    curves = run / "curves.npz"
-    if not curves.is_file():
-        raise InputError(f"{run}: no curves.npz")
-    with np.load(curves) as z:
-        keys = sorted({k.split("__")[0] for k in z.files})
-        key = (summary["best"]["configuration"] if summary and "best" in summary
-               else keys[0])
-        if f"{key}__mu" not in z.files:
-            key = keys[0]
-        mu = z[f"{key}__mu"]  # (trials, iterations+1, 10)
-    out_t, out_l = [], []
-    for it in its:
-        if not 0 <= it < mu.shape[1]:
-            raise InputError(f"iteration {it} outside 0..{mu.shape[1] - 1}")
-        th = mu[0, it]
-        if np.all(np.isfinite(th)):
-            out_t.append(th)
-            out_l.append(f"{key}: mean throw at iteration {it} (trial 0)")
-    return out_t, out_l
+def _cmd_compare(a) -> int:
+    return _sweep(a, ("compare",))
 
 
 def _cmd_explore(a) -> int:
     from thrower import exploration
 
-    for n in ("iterations", "episodes", "trials"):
-        if getattr(a, n) < 1:
-            raise InputError(f"--{n} must be >= 1")
-    if not a.sigma > 0:
-        raise InputError(f"--sigma must be > 0, got {a.sigma}")
-    res = exploration.compare(_task(a), iterations=a.iterations, episodes=a.episodes,
-                              trials=a.trials, sigma=a.sigma, seed=a.seed)
-    paths = exploration.write(a.out, res)
+    cfg, task = from_args(exploration.ExploreConfig, a), _task_config(a)
+    with run_folder(a.out, configs={"explore": cfg, "task": task}, command=a.command_line) as tmp:
+        res = exploration.compare(task, cfg, ray=a.ray, progress=_progress(a))
+        exploration.write(tmp, res)
     for name, c in res["curves"].items():
         print(f"  {name:<9} space: mean return {c[:, 0].mean():.4g} -> {c[:, -1].mean():.4g}")
-    print(f"  matched action noise {res['action_noise_rad']:.4f} rad per step; " + ", ".join(paths))
+    print(f"  matched action noise {res['action_noise_rad']:.4f} rad per step; results in {a.out}")
+    return 0
+
+
+def _cmd_tune(a) -> int:
+    from thrower import tune
+
+    cfg, task = from_args(tune.TuneConfig, a), _task_config(a)
+    ray = None if a.ray is cluster.NO_RAY else a.ray
+    with run_folder(a.out, configs={"tune": cfg, "task": task}, command=a.command_line) as tmp:
+        res = tune.run(cfg, task, ray=ray, progress=_progress(a))
+        tune.write(tmp, res)
+    print(tune.table(res), end="")
+    b = res["best"]
+    print(f"best: {b['method']} sigma0 {b['sigma0']:.3g}, {b['episodes']} episodes/iteration"
+          + (f", alpha {b['alpha']:.3g}, alpha_sigma {b['alpha_sigma']:.3g}"
+             if b["method"] == "pg" else "")
+          + f": final mean return {_g(b['final_mean_return'])}; {res['total_episodes']} "
+          f"episodes in all; results in {a.out}")
+    return 0
+
+
+def _cmd_render(a) -> int:
+    from robokit import video
+    from thrower.experiments import iteration_thetas
+    from thrower.render import render_grid, render_throws
+    from thrower.task import ThrowTask
+
+    if a.stride < 1:
+        raise InputError("--stride must be >= 1")
+    if a.grid and a.iterations is None:
+        raise InputError("--grid needs --iterations")
+    if a.iterations is not None and (a.from_path is None or not a.from_path.is_dir()):
+        raise InputError("--iterations needs --from a run folder")
+    task = ThrowTask(_task_config(a))
+    video.check_path(a.out)
+    video.check_size(a.width, a.height, task.model)
+    thetas, labels = iteration_thetas(a.from_path, a.iterations) if a.iterations else ([], [])
+    theta, label = _theta(a, task)
+    thetas.append(theta)
+    labels.append(label)
+    render = render_grid if a.grid else render_throws
+    info = render(a.out, task, thetas, labels, width=a.width, height=a.height, stride=a.stride,
+                  text=not a.no_text)
+    print(f"wrote {info['path']}: {info['frames']} frames {a.width}x{a.height} at "
+          f"{info['fps']:.0f} fps, rendered at {info['render_fps']:.1f} frames/s")
+    return 0
+
+
+def _cmd_view(a) -> int:
+    from robokit import viewer
+    from thrower.task import ThrowTask
+
+    task = ThrowTask(_task_config(a))
+    theta, label = _theta(a, task)
+    if not viewer.has_display():  # before simulating: one line that says what to use
+        raise InputError(viewer.no_display_message(PROG))
+    r = task.rollout(theta[None])
+    viewer.play(task.model, r.state_qpos[0], task.dmp.dt, loop=a.loop,
+                title=f"thrower: {label or 'the given theta'}, reward {r.reward[0]:.6g}",
+                prog=PROG)
     return 0
 
 
 def _cmd_bench(a) -> int:
     from thrower import bench
+    from thrower.task import ThrowTask
 
-    r = bench.run(_task(a), batch=a.batch, repeats=a.repeats, render=a.render)
+    r = bench.run(ThrowTask(_task_config(a)), batch=a.batch, repeats=a.repeats, render=a.render)
     if a.json:
-        print(json.dumps(to_jsonable(r)))
+        print(dumps(to_jsonable(r)))
         return 0
     print(f"thrower bench: {r['batch']} rollouts of {r['physics_steps']} physics steps, threads "
           f"{r['threads']}")
@@ -344,12 +341,15 @@ def _cmd_bench(a) -> int:
     return 0
 
 
+COMMANDS = {"rollout": _cmd_rollout, "train": _cmd_train, "homework": _cmd_homework,
+            "compare": _cmd_compare, "explore": _cmd_explore, "tune": _cmd_tune,
+            "render": _cmd_render, "view": _cmd_view, "bench": _cmd_bench}
+
+
 def _main(argv: Sequence[str] | None) -> int:
     a = build_parser().parse_args(argv)
-    if a.command == "compare":
-        return _cmd_homework(a, compare_only=True)
-    return {"rollout": _cmd_rollout, "train": _cmd_train, "homework": _cmd_homework,
-            "render": _cmd_render, "explore": _cmd_explore, "bench": _cmd_bench}[a.command](a)
+    a.command_line = [PROG, *(sys.argv[1:] if argv is None else argv)]
+    return COMMANDS[a.command](a)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -14,10 +14,45 @@ start, so the comparison is of where the exploration goes, not how much of it th
 
 from __future__ import annotations
 
+import dataclasses
+import math
+import numbers
+from dataclasses import dataclass
+
 import numpy as np
 
-from thrower.search import reps_weights
-from thrower.task import ThrowTask
+from robokit.config import option
+from robokit.errors import InputError
+from thrower.search import SearchConfig, reps_weights
+from thrower.task import ThrowConfig, ThrowTask
+
+
+@dataclass(frozen=True)
+class ExploreConfig:
+    """The 5.4a experiment: both explorers, the same REPS update, matched noise."""
+
+    trials: int = option(5, help="independent trials")
+    iterations: int = option(60, help="iterations per trial")
+    episodes: int = option(25, help="episodes (rollouts) per iteration and explorer")
+    sigma: float = option(10.0, unit="weight units",
+                          help="parameter-space noise std per weight; the action-space noise "
+                               "per step is matched to it")
+    epsilon: float = option(1.0, unit="nats", help="KL bound of the REPS update of both explorers")
+    seed: int = option(0, help="master seed (>= 0): the noise match draws from "
+                               "SeedSequence(seed).spawn(trials + 1)[0], trial i from [i + 1]")
+
+    def __post_init__(self):
+        SearchConfig(trials=self.trials, iterations=self.iterations, episodes=self.episodes,
+                     seed=self.seed, epsilon=self.epsilon)  # the same checks and messages
+        s = self.sigma
+        if not (isinstance(s, numbers.Real) and math.isfinite(s) and 0 < s <= 1e4):
+            raise InputError(f"sigma must be a number in (0, 1e4], got {s!r}: weights drawn with "
+                             "a larger std make the throws unstable")
+
+    def seeds(self) -> tuple[np.random.SeedSequence, list[np.random.SeedSequence]]:
+        """(the noise match's seed, one seed per trial)."""
+        noise, *trials = np.random.SeedSequence(self.seed).spawn(self.trials + 1)
+        return noise, trials
 
 
 def matched_noise(task: ThrowTask, sigma: float, rng: np.random.Generator, n: int = 200) -> float:
@@ -27,38 +62,71 @@ def matched_noise(task: ThrowTask, sigma: float, rng: np.random.Generator, n: in
     return float(np.sqrt(np.mean((q - q0) ** 2)))
 
 
-def compare(task: ThrowTask | None = None, *, iterations: int = 60, episodes: int = 25,
-            trials: int = 5, sigma: float = 10.0, epsilon: float = 1.0, seed: int = 0) -> dict:
-    """Learning curves (trials, iterations) of both explorers and the outcome spread at mu = 0."""
-    task = task or ThrowTask()
+def explore_trial(task: ThrowTask, cfg: ExploreConfig, trial: int, action_noise: float) -> dict:
+    """One trial of both explorers: curves (iterations,) and the outcome spread at iteration 0."""
     dmp, d = task.dmp, task.dmp.n_weights
-    rng = np.random.default_rng(seed)
-    s_act = matched_noise(task, sigma, rng)
-    curves = {"parameter": np.zeros((trials, iterations)), "action": np.zeros((trials, iterations))}
+    rng = np.random.default_rng(cfg.seeds()[1][trial])
+    curves = {"parameter": np.zeros(cfg.iterations), "action": np.zeros(cfg.iterations)}
     spread = {}
-    for t in range(trials):
-        mu_p, mu_a = np.zeros(d), np.zeros(d)
-        for it in range(iterations):
-            th = mu_p + sigma * rng.standard_normal((episodes, d))
-            R = task.rewards(th)
-            R = np.where(np.isfinite(R), R, np.nanmin(R[np.isfinite(R)], initial=-1e12))
-            w = reps_weights(R, epsilon)
-            mu_p = w @ th
-            curves["parameter"][t, it] = R.mean()
+    mu_p, mu_a = np.zeros(d), np.zeros(d)
+    for it in range(cfg.iterations):
+        th = mu_p + cfg.sigma * rng.standard_normal((cfg.episodes, d))
+        rp = task.rollout(th)
+        R = rp.returns
+        R = np.where(np.isfinite(R), R, np.nanmin(R[np.isfinite(R)], initial=-1e12))
+        mu_p = reps_weights(R, cfg.epsilon) @ th
+        curves["parameter"][it] = R.mean()
 
-            q, qd = dmp.rollout(mu_a[None])
-            eps = s_act * rng.standard_normal((episodes, dmp.steps, 2))
-            eps[:, 0] = 0.0  # the start state is given
-            r = task.rollout_desired(q + eps, np.broadcast_to(qd, eps.shape))
-            Ra = np.where(r["unstable"], -1e12, r["reward"])
-            wa = reps_weights(Ra, epsilon)
-            mu_a = dmp.imitate(np.tensordot(wa, q[0] + eps, axes=1))
-            curves["action"][t, it] = Ra.mean()
-            if t == 0 and it == 0:
-                spread["parameter"] = _spread(task.rollout(th)["ball_pos"][:, -1])
-                spread["action"] = _spread(r["ball_pos"][:, -1])
-    return {"curves": curves, "spread_at_start": spread, "action_noise_rad": s_act,
-            "sigma": sigma, "epsilon": epsilon, "episodes": episodes, "trials": trials}
+        q, qd = dmp.rollout(mu_a[None])
+        eps = action_noise * rng.standard_normal((cfg.episodes, dmp.steps, 2))
+        eps[:, 0] = 0.0  # the start state is given
+        r = task.rollout_desired(q + eps, np.broadcast_to(qd, eps.shape))
+        Ra = np.where(r.unstable, -1e12, r.reward)
+        wa = reps_weights(Ra, cfg.epsilon)
+        mu_a = dmp.imitate(np.tensordot(wa, q[0] + eps, axes=1))
+        curves["action"][it] = Ra.mean()
+        if it == 0:
+            spread = {"parameter": _spread(rp.ball_pos[:, -1]),
+                      "action": _spread(r.ball_pos[:, -1])}
+    return {"curves": curves, "spread_at_start": spread}
+
+
+def _ray_trial(unit: tuple[ThrowConfig, ExploreConfig, int, float]) -> dict:
+    from thrower.experiments import _worker_task
+
+    task_config, cfg, trial, noise = unit
+    return explore_trial(_worker_task(task_config), cfg, trial, noise)
+
+
+def compare(task: ThrowTask | ThrowConfig | None = None, cfg: ExploreConfig | None = None, *,
+            ray: str | None | bool = False, progress: bool = False) -> dict:
+    """Learning curves (trials, iterations) of both explorers and the outcome spread at mu = 0
+    (of trial 0). ``ray`` as for :func:`thrower.experiments.run_configs`: one task per trial,
+    the same numbers bit for bit."""
+    cfg = cfg or ExploreConfig()
+    if not isinstance(task, ThrowTask):
+        task = ThrowTask(task)
+    s_act = matched_noise(task, cfg.sigma, np.random.default_rng(cfg.seeds()[0]))
+    if ray is False:
+        trials = range(cfg.trials)
+        if progress:
+            from tqdm import tqdm
+
+            trials = tqdm(trials, unit="trial", desc="exploration")
+        parts = [explore_trial(task, cfg, t, s_act) for t in trials]
+    else:
+        from robokit import cluster
+
+        tc = dataclasses.replace(task.config, threads=1)
+        with cluster.session(None if ray is True else ray):
+            parts = cluster.map_ordered(_ray_trial, [(tc, cfg, t, s_act) for t in range(cfg.trials)],
+                                        desc="trials", progress=progress,
+                                        name=lambda u: f"exploration trial {u[2]}")
+    curves = {k: np.stack([p["curves"][k] for p in parts]) for k in ("parameter", "action")}
+    return {"curves": curves, "spread_at_start": parts[0]["spread_at_start"],
+            "action_noise_rad": s_act, "sigma": cfg.sigma, "epsilon": cfg.epsilon,
+            "episodes": cfg.episodes, "trials": cfg.trials, "iterations": cfg.iterations,
+            "seed": cfg.seed}
 
 
 def _spread(pos: np.ndarray) -> dict:
@@ -88,7 +156,7 @@ def write(out, result: dict) -> list[str]:
                  fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend()
-    fig_path = save(fig, out / "exploration.png")
-    summary["figure"] = fig_path
+    save(fig, out / "exploration.png")
+    summary["figure"] = "exploration.png"
     write_json(out / "exploration.json", summary)
-    return [fig_path, str(out / "exploration.json")]
+    return [str(out / "exploration.png"), str(out / "exploration.json")]

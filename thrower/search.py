@@ -22,6 +22,7 @@ gives in the full sweep, and :func:`merge_trials` assembles the pieces.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from typing import Protocol
@@ -29,6 +30,7 @@ from typing import Protocol
 import numpy as np
 from scipy.optimize import minimize_scalar
 
+from robokit.config import option
 from robokit.errors import InputError
 
 METHODS = ("pg", "natural", "reps", "cmaes")
@@ -106,61 +108,94 @@ def reps_update(theta: np.ndarray, returns: np.ndarray, mu_old: np.ndarray, epsi
     return np.array(mus), np.array(sigs)
 
 
+#: the largest step size and initial std accepted: a step above it moves the weights past the
+#: divergence bound (|mu| > 1e8) on the first update at any useful return scale, and weights
+#: drawn with a std of 1e5 already make every throw of the thrower unstable (measured)
+STEP_LIMIT = 1e6
+
+
+def _is_int(x) -> bool:
+    return isinstance(x, numbers.Integral) and not isinstance(x, bool)
+
+
+def _is_real(x) -> bool:
+    return isinstance(x, numbers.Real) and not isinstance(x, bool)
+
+
+def _optional_float(text: str) -> float | None:
+    if text.strip().lower() in ("none", ""):
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        import argparse
+
+        raise argparse.ArgumentTypeError(f"expected a number or 'none', got {text!r}") from None
+
+
 @dataclass(frozen=True)
 class SearchConfig:
     """One configuration of the episodic search (the homework's protocol by default).
 
-    Attributes:
-      method: pg (vanilla gradient), natural (Fisher-preconditioned), reps, cmaes.
-      alpha: learning rate (pg, natural).
-      baseline: none | mean | optimal (pg, natural).
-      learn_sigma: also follow the gradient in sigma (pg, natural); sigma >= sigma_min.
-      alpha_sigma: learning rate for sigma (default: alpha). The sigma gradient's variance is
-        of the order of the returns themselves, so sigma usually needs a much smaller step.
-      sigma0: initial exploration std per weight.
-      sigma_min: lower bound on sigma when it is learned (and for REPS).
-      episodes: samples per iteration.
-      iterations: iterations per trial.
-      trials: independent trials.
-      epsilon: REPS KL bound.
-      seed: master seed; trial i uses SeedSequence(seed).spawn(trials)[i].
-    """
+    ``sigma_min`` bounds a learned sigma from below (pg and natural with ``learn_sigma``, and
+    REPS); trial i draws from ``SeedSequence(seed).spawn(trials)[i]``."""
 
-    method: str = "pg"
-    alpha: float = 0.1
-    baseline: str = "mean"
-    learn_sigma: bool = False
-    alpha_sigma: float | None = None
-    sigma0: float = 10.0
-    sigma_min: float = 0.1
-    episodes: int = 25
-    iterations: int = 100
-    trials: int = 10
-    epsilon: float = 0.5
-    seed: int = 0
-    label: str = ""
+    method: str = option("pg", choices=METHODS,
+                         help="optimizer: pg (vanilla policy gradient), natural (natural "
+                              "gradient), reps (episodic REPS), cmaes (CMA-ES)")
+    alpha: float = option(0.1, unit="1", help="learning rate of the mean (pg, natural)")
+    baseline: str = option("mean", choices=BASELINES,
+                           help="baseline subtracted from the returns (pg, natural): none, the "
+                                "mean return, or the variance-optimal one per weight")
+    learn_sigma: bool = option(False, help="also follow the gradient in sigma (pg, natural)")
+    alpha_sigma: float | None = option(
+        None, unit="1", parse=_optional_float, default_text="--alpha",
+        help="learning rate of sigma (pg, natural with --learn-sigma); the sigma gradient's "
+             "noise is of the order of the returns, so 0.01 is stable here where 0.4 is not")
+    sigma0: float = option(10.0, unit="weight units", help="initial exploration std per weight")
+    sigma_min: float = option(0.1, unit="weight units",
+                              help="lower bound on a learned sigma (pg/natural with "
+                                   "--learn-sigma, reps); at most --sigma0")
+    episodes: int = option(25, help="episodes (rollouts) per iteration; the CMA-ES population")
+    iterations: int = option(100, help="iterations per trial")
+    trials: int = option(10, help="independent trials")
+    epsilon: float = option(0.5, unit="nats", help="REPS: KL bound per iteration")
+    seed: int = option(0, help="master seed (>= 0); trial i uses SeedSequence(seed).spawn(trials)[i]")
+    label: str = option("", cli=False, help="name in figures (default: from the settings)")
 
     def __post_init__(self):
         if self.method not in METHODS:
             raise InputError(f"unknown method {self.method!r}; use one of {', '.join(METHODS)}")
         if self.baseline not in BASELINES:
             raise InputError(f"unknown baseline {self.baseline!r}; use {', '.join(BASELINES)}")
-        if not (math.isfinite(self.alpha) and self.alpha > 0):
-            raise InputError(f"alpha must be > 0, got {self.alpha}")
-        if self.alpha_sigma is not None and not (math.isfinite(self.alpha_sigma)
-                                                 and self.alpha_sigma > 0):
-            raise InputError(f"alpha_sigma must be > 0, got {self.alpha_sigma}")
-        if not (math.isfinite(self.sigma0) and self.sigma0 > 0):
-            raise InputError(f"sigma0 must be > 0, got {self.sigma0}")
-        if not (math.isfinite(self.sigma_min) and self.sigma_min > 0):
-            raise InputError(f"sigma_min must be > 0, got {self.sigma_min}")
+        if not isinstance(self.learn_sigma, bool | np.bool_):
+            raise InputError(f"learn_sigma must be True or False, got {self.learn_sigma!r}")
+        for name in ("alpha", "alpha_sigma", "sigma0"):
+            v = getattr(self, name)
+            if v is None and name == "alpha_sigma":
+                continue
+            if not (_is_real(v) and math.isfinite(v) and 0 < v <= STEP_LIMIT):
+                raise InputError(f"{name} must be a number in (0, {STEP_LIMIT:g}], got {v!r}"
+                                 + (f": above {STEP_LIMIT:g} the search diverges at once" if
+                                    _is_real(v) and v > STEP_LIMIT else ""))
+        if not (_is_real(self.sigma_min) and math.isfinite(self.sigma_min) and self.sigma_min > 0):
+            raise InputError(f"sigma_min must be > 0, got {self.sigma_min!r}")
+        if self.sigma_min > self.sigma0:
+            raise InputError(f"sigma_min ({self.sigma_min:g}) must be <= sigma0 "
+                             f"({self.sigma0:g}): it is a lower bound on the exploration std, "
+                             "which starts at sigma0")
         for name in ("episodes", "iterations", "trials"):
-            if getattr(self, name) < 1:
-                raise InputError(f"{name} must be >= 1")
-        if not (math.isfinite(self.epsilon) and self.epsilon > 0):
-            raise InputError(f"epsilon must be > 0, got {self.epsilon}")
+            v = getattr(self, name)
+            if not (_is_int(v) and v >= 1):
+                raise InputError(f"{name} must be an integer >= 1, got {v!r}")
+        if not (_is_int(self.seed) and self.seed >= 0):
+            raise InputError(f"seed must be an integer >= 0, got {self.seed!r}")
+        if not (_is_real(self.epsilon) and math.isfinite(self.epsilon) and self.epsilon > 0):
+            raise InputError(f"epsilon must be > 0, got {self.epsilon!r}")
         if self.method == "cmaes" and self.episodes < 2:
             raise InputError("cmaes needs at least 2 episodes per iteration")
+        if not isinstance(self.label, str):
+            raise InputError(f"label must be a string, got {self.label!r}")
 
     @property
     def name(self) -> str:
