@@ -1,4 +1,5 @@
-"""Headless rendering: videos are written, decoded back and checked. These run in CI."""
+"""Headless rendering through the CLIs: videos are written, decoded back and checked (CI).
+The thrower's rendering library is tested in test_thrower_render.py."""
 
 import imageio.v3 as iio
 import numpy as np
@@ -6,19 +7,6 @@ import pytest
 
 from robokit import gl
 from tests.conftest import run_cli
-from thrower import ThrowTask
-from thrower.render import render_throws, target_pixel
-
-
-@pytest.fixture(scope="module")
-def good_theta():
-    # find a decent throw quickly and deterministically instead of hard-coding one
-    from thrower.search import SearchConfig, run_many
-
-    task = ThrowTask()
-    (res,) = run_many([SearchConfig(method="cmaes", trials=1, iterations=25, episodes=16,
-                                    seed=0)], task.rewards, 10)
-    return res["best_theta"], res["best_return"]
 
 
 def test_backend_choice(monkeypatch):
@@ -31,33 +19,6 @@ def test_backend_choice(monkeypatch):
     monkeypatch.setenv("MUJOCO_GL", "")
     monkeypatch.setenv("DISPLAY", ":0")
     assert gl.choose_backend() is None  # a desktop keeps MuJoCo's default
-
-
-def _red_pixels(frame):
-    """(x, y) of the ball's (and its free-flight trail's) orange-red pixels."""
-    f = frame.astype(int)
-    mask = (f[..., 0] - f[..., 1] > 60) & (f[..., 0] - f[..., 2] > 60)
-    return np.argwhere(mask)[:, ::-1]
-
-
-def test_throw_video_decodes_and_ball_moves_towards_target(tmp_path, good_theta):
-    theta, ret = good_theta
-    task = ThrowTask()
-    path = tmp_path / "throw.mp4"
-    info = render_throws(path, task, [theta], width=640, height=480, stride=2, text=False)
-    frames = iio.imread(path)
-    n_expected = 51 + int(0.6 * 50)  # samples 0, 2, .., 98 and 99, plus the final still
-    assert frames.shape == (n_expected, 480, 640, 3) and info["frames"] == n_expected
-    assert frames.std() > 10  # not blank
-    tgt = target_pixel(task, 640, 480)
-    dist = task.rollout(theta[None])["distance"][0]
-    early, late = _red_pixels(frames[28]), _red_pixels(frames[50])  # samples 56 and 99
-    assert len(early) and len(late)
-    d_early = np.linalg.norm(early - tgt, axis=1).min()
-    d_late = np.linalg.norm(late - tgt, axis=1).min()
-    assert d_late < d_early - 20  # the ball's pixels approach the target
-    px_per_m = 480 / (2 * 6.5 * np.tan(np.deg2rad(25)))
-    assert d_late < px_per_m * dist + 10  # and end where the simulation says
 
 
 def test_gif_and_cli(tmp_path):

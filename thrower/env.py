@@ -162,7 +162,8 @@ class ThrowerEpisodic(base.Task):
     The throw itself runs in the task's batched rollout; the physics (on the task's compiled
     model) is then set to the throw's final state, so ``physics.render()`` shows where the ball
     ended. The environment steps the physics one timestep after that (dm_control's step), and
-    the observation reports the ball at the throw's last sample.
+    the observation reports the simulated ball at the throw's last sample. The reward is the
+    task's: with ``physics='accurate'`` it comes from the extrapolated landing point.
     """
 
     WEIGHT_LIMIT = WEIGHT_LIMIT
@@ -194,7 +195,9 @@ class ThrowerEpisodic(base.Task):
         r = self._task.rollout(theta)
         reward = float(r.returns[0])
         self._reward = reward if np.isfinite(reward) else -1e12
-        self._ball = r.ball_final[0].copy()  # b_T, the ball at the throw's last sample
+        # the simulated ball at the throw's last sample (what the physics shows); with the
+        # accurate physics the reward uses the extrapolated r.ball_final, a few cm away
+        self._ball = r.ball_pos[0, -1].copy()
         physics.data.qpos[:] = r.state_qpos[0, -1]
         physics.data.qvel[:] = r.state_qvel[0, -1]
         physics.data.eq_active[physics.model.name2id("hold", "equality")] = 0

@@ -1,4 +1,9 @@
-"""Offscreen videos of throws: side camera, the ball's trail, the release, a text overlay."""
+"""Offscreen videos of throws: side camera, the ball's trail, the release, a text overlay.
+
+Frames are the throw's samples (the DMP's control period, 0.01 s); a video plays in real time at
+1 / (stride * period) frames/s. The trajectories shown are the task's real simulation; the
+overlay's reward and distance are the task's (for ``physics='accurate'``, extrapolated).
+"""
 
 from __future__ import annotations
 
@@ -24,9 +29,14 @@ def _add_sphere(scene, pos, radius, rgba):
     scene.ngeom += 1
 
 
+def video_fps(task: ThrowTask, stride: int) -> float:
+    """Frames/s that play every ``stride``-th sample in real time."""
+    return 1.0 / (stride * task.dmp.dt)
+
+
 def throw_frames(task: ThrowTask, theta: np.ndarray, renderer, *, camera: str = "side",
                  stride: int = 2, text: bool = True, label: str = "", hold_s: float = 0.6):
-    """Yield RGB frames of one throw: every ``stride``-th 100 Hz sample, then a still."""
+    """Yield RGB frames of one throw: every ``stride``-th sample, then a ``hold_s`` still."""
     theta = np.asarray(theta, dtype=float).reshape(1, -1)
     r = task.rollout(theta)
     qpos = r.state_qpos[0]
@@ -61,8 +71,7 @@ def throw_frames(task: ThrowTask, theta: np.ndarray, renderer, *, camera: str = 
             img = video.overlay(img, lines, color=(20, 20, 20))
         last = img
         yield img
-    fps = 100.0 / stride
-    for _ in range(int(hold_s * fps)):
+    for _ in range(int(hold_s * video_fps(task, stride))):
         yield last
 
 
@@ -79,8 +88,8 @@ def render_throws(path: str | os.PathLike, task: ThrowTask, thetas: list[np.ndar
                 yield from throw_frames(task, th, rend, camera=camera, stride=stride, text=text,
                                         label=lab)
 
-        info = video.write(path, frames(), fps=100.0 / stride)
-    info["fps"] = 100.0 / stride
+        info = video.write(path, frames(), fps=video_fps(task, stride))
+    info["fps"] = video_fps(task, stride)
     info["width"], info["height"] = width, height
     info["render_fps"] = info["frames"] / max(info["seconds"], 1e-9)
     return info
@@ -108,8 +117,8 @@ def render_grid(path: str | os.PathLike, task: ThrowTask, thetas: list[np.ndarra
                     canvas[r * th : (r + 1) * th, c * tw : (c + 1) * tw] = tile
                 yield canvas
 
-        info = video.write(path, frames(), fps=100.0 / stride)
-    info.update(fps=100.0 / stride, width=width, height=height,
+        info = video.write(path, frames(), fps=video_fps(task, stride))
+    info.update(fps=video_fps(task, stride), width=width, height=height,
                 render_fps=info["frames"] / max(info["seconds"], 1e-9), grid=[rows, cols])
     return info
 
@@ -118,9 +127,11 @@ def target_pixel(task: ThrowTask, width: int, height: int, camera: str = "side")
     """Pixel (col, row) of the target in the camera image (for tests and overlays)."""
     m = task.model
     d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, m.keyframe("home").id)
     mujoco.mj_forward(m, d)
     cam = m.camera(camera).id
     pos, mat = d.cam_xpos[cam], d.cam_xmat[cam].reshape(3, 3)
-    p = mat.T @ (d.site("target").xpos - pos)
+    target = d.site("shoulder_site").xpos + np.array([task.target[0], 0.0, task.target[1]])
+    p = mat.T @ (target - pos)
     f = 0.5 * height / np.tan(np.deg2rad(m.cam_fovy[cam]) / 2)
     return np.array([width / 2 + f * p[0] / -p[2], height / 2 - f * p[1] / -p[2]])

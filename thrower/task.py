@@ -14,6 +14,7 @@ applied through ``MjSpec`` in one place, :func:`build_model`.
 from __future__ import annotations
 
 import contextlib
+import copy
 import math
 import numbers
 import os
@@ -37,6 +38,9 @@ ARM_BODIES = ("upper_arm", "forearm")
 REWARD_DISTANCE_WEIGHT = 1e4
 """The course's reward R = -1e4 |b_T - target|^2 - 1e-4 sum_k |u_k|^2."""
 REWARD_EFFORT_WEIGHT = 1e-4
+PHYSICS = ("accurate", "fast")
+FAST_SUBSTEPS = 3
+"""Substeps of ``physics='fast'``: one simulation at 0.01/3 s, the physics before issue 9."""
 
 
 def _is_int(x) -> bool:
@@ -69,9 +73,16 @@ class ThrowConfig:
                           help="target measure: ball at the last sample (course), closest "
                                "approach after the release, or where it comes down through the "
                                "target's height")
+    physics: str = option(
+        "accurate", choices=PHYSICS,
+        help="accurate: ball position, effort and reward from Richardson extrapolation of two "
+             "MuJoCo runs (the timestep and twice it), within 2 mm of converged physics at twice "
+             "the cost; fast: one run at 3 substeps, quick but about 3 cm from converged physics")
     substeps: int | None = option(None, help="physics steps per control step (the physics "
-                                  "timestep is the DMP's dt / substeps)",
-                                  default_text="from the model's timestep")
+                                  "timestep is the DMP's dt / substeps); accurate also runs "
+                                  "max(2, substeps // 2) and needs >= 3",
+                                  default_text=f"from the model's timestep (4); fast: "
+                                               f"{FAST_SUBSTEPS}")
     threads: int = option(0, help="rollout threads (0: all CPUs)")
     dmp: DMP = option(factory=lambda: COURSE, cli=False, help="the movement primitive")
 
@@ -100,6 +111,8 @@ class ThrowConfig:
                     or not all(_is_real(v) and math.isfinite(v) for v in t)):
                 raise InputError(f"target must be two finite numbers (x, z) [m], got {t!r}")
             object.__setattr__(self, "target", (float(t[0]), float(t[1])))
+        if self.physics not in PHYSICS:
+            raise InputError(f"unknown physics {self.physics!r}; use {', '.join(PHYSICS)}")
         if self.measure not in TARGET_MEASURES:
             raise InputError(f"unknown measure {self.measure!r}; use {', '.join(TARGET_MEASURES)}")
         if self.substeps is not None and (not _is_int(self.substeps) or self.substeps < 1):
@@ -113,8 +126,11 @@ def build_model(config: ThrowConfig | None = None) -> mujoco.MjModel:
     """Compile the thrower scene, applying the config's overrides (the fields not ``None``)."""
     config = config or ThrowConfig()
     spec = mujoco.MjSpec.from_file(str(model_path("thrower", "scene.xml")))
-    if config.substeps is not None:
-        spec.option.timestep = config.dmp.dt / config.substeps
+    substeps = config.substeps
+    if substeps is None and config.physics == "fast":
+        substeps = FAST_SUBSTEPS
+    if substeps is not None:
+        spec.option.timestep = config.dmp.dt / substeps
     for joint in ARM_JOINTS:
         act = spec.actuator(joint)
         kp, kd = -act.biasprm[1], -act.biasprm[2]
@@ -193,6 +209,13 @@ class ThrowResult:
       state_qpos, state_qvel: (B, steps, nq) and (B, steps, nv): MuJoCo's full state per sample.
       ball_final: (B, 2) the final ball position b_T that the reward uses [m].
       effort: (B,) sum over the samples of |u|^2 [N^2 m^2], the reward's effort term.
+      physics: the task's physics setting.
+
+    With ``physics='fast'`` everything comes from one simulation. With ``'accurate'`` every
+    trajectory array (q ... ball_vel, state_*) is one real simulation at the task's timestep,
+    while ``ball_final``, ``effort``, ``distance`` and ``reward`` are the Richardson
+    extrapolation of that run and a run at twice the timestep (so ``ball_final`` differs from
+    ``ball_pos[:, -1]`` by the discretization error, about 2.5 cm for a fast throw).
     """
 
     time: np.ndarray
@@ -210,6 +233,7 @@ class ThrowResult:
     state_qvel: np.ndarray
     ball_final: np.ndarray
     effort: np.ndarray
+    physics: str = "fast"
 
     @property
     def returns(self) -> np.ndarray:
@@ -275,7 +299,23 @@ class ThrowTask:
         self._eq = m.equality("hold").id
         self._key = m.keyframe("home").id
         self._spec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_EQ_ACTIVE
-        self._batch: mjbatch.Batch | None = None
+        sub = self.params.substeps
+        if cfg.physics == "accurate":
+            if sub < 3:
+                raise InputError(f"physics 'accurate' needs substeps >= 3 (it extrapolates from a "
+                                 f"second run at max(2, substeps // 2) substeps), got {sub}; use "
+                                 f"physics 'fast' for fewer")
+            # the partner run: half the substeps, but never 1 (at 0.01 s the weld's time
+            # constant is clamped to two timesteps and the run is outside the smooth regime)
+            sub_c = max(2, sub // 2)
+            coarse = copy.copy(m)
+            coarse.opt.timestep = self.dmp.dt / sub_c
+            self._models = (m, coarse)
+            self._substeps = (sub, sub_c)
+        else:
+            self._models = (m, None)
+            self._substeps = (sub, None)
+        self._batches: list[mjbatch.Batch | None] = [None, None]
 
     @property
     def n_weights(self) -> int:
@@ -287,22 +327,31 @@ class ThrowTask:
         return self.config.release_step * self.dmp.dt
 
     # ------------------------------------------------------------------ simulation
-    def _get_batch(self, n: int) -> mjbatch.Batch:
-        if self._batch is None or self._batch.nsim < n:
-            self._batch = mjbatch.Batch(self.model, nsim=max(n, 1), nthread=self.config.threads)
-        return self._batch
+    def _get_batch(self, which: int, n: int) -> mjbatch.Batch:
+        b = self._batches[which]
+        if b is None or b.nsim < n:
+            b = mjbatch.Batch(self._models[which], nsim=max(n, 1), nthread=self.config.threads)
+            self._batches[which] = b
+        return b
 
-    def simulate(self, q_des: np.ndarray, qd_des: np.ndarray) -> dict[str, np.ndarray]:
-        """Roll out desired trajectories (B, steps, 2); states at every sample (B, steps, ...)."""
-        cfg, par, m = self.config, self.params, self.model
+    def simulate(self, q_des: np.ndarray, qd_des: np.ndarray, *, coarse: bool = False
+                 ) -> dict[str, np.ndarray]:
+        """Roll out desired trajectories (B, steps, 2) in one real simulation at the task's
+        timestep (``coarse``: at the Richardson partner's, twice as long); MuJoCo's states at
+        every sample (B, steps, nq / nv) and the unstable flags (B,)."""
+        cfg, par = self.config, self.params
+        which = 1 if coarse else 0
+        if coarse and self._models[1] is None:
+            raise InputError("physics 'fast' runs one simulation; there is no coarse run")
+        m = self._models[which]
+        sub = self._substeps[which]
         b, steps, _ = q_des.shape
-        sub = par.substeps
         ctrl = par.kp * q_des[:, :-1] + par.kd * qd_des[:, :-1]  # held over each control step
         control = np.zeros((b, steps - 1, m.nu + m.neq))
         control[..., self._act] = ctrl
         control[..., m.nu + self._eq] = np.arange(steps - 1) < cfg.release_step
         control = np.repeat(control, sub, axis=1)
-        batch = self._get_batch(b)
+        batch = self._get_batch(which, b)
         ids = np.arange(b)
         batch.reset(ids=ids, keyframe=self._key, stage=mujoco.mjtStage.mjSTAGE_NONE)
         q0 = np.asarray(batch.qpos[0]).copy()
@@ -319,6 +368,20 @@ class ThrowTask:
         finite = np.all(np.isfinite(qpos), axis=(1, 2)) & np.all(np.isfinite(qvel), axis=(1, 2))
         huge = np.any(np.abs(qvel) > 1e6, axis=(1, 2))
         return {"qpos": qpos, "qvel": qvel, "unstable": (warn > 0) | ~finite | huge}
+
+    def _terms(self, sim: dict, q_des: np.ndarray, qd_des: np.ndarray) -> dict[str, np.ndarray]:
+        par = self.params
+        qpos, qvel = sim["qpos"], sim["qvel"]
+        q = qpos[..., self._arm_q]
+        qd = qvel[..., self._arm_v]
+        with np.errstate(over="ignore", invalid="ignore"):
+            u = par.kp * (q_des - q) + par.kd * (qd_des - qd)
+            if par.torque_limit is not None:
+                u = np.clip(u, -par.torque_limit, par.torque_limit)
+            effort = np.sum(u**2, axis=(1, 2))
+        return {"q": q, "qd": qd, "u": u, "effort": effort,
+                "ball_pos": qpos[..., self._ball_q + np.array([0, 2])],
+                "ball_vel": qvel[..., self._ball_v + np.array([0, 2])]}
 
     def rollout(self, thetas: np.ndarray) -> ThrowResult:
         """Everything about a batch of throws (B, n_weights) or one (n_weights,): see
@@ -337,26 +400,33 @@ class ThrowTask:
         if not (np.all(np.isfinite(q_des)) and np.all(np.isfinite(qd_des))):
             raise InputError("desired trajectories have non-finite values")
         sim = self.simulate(q_des, qd_des)
-        par = self.params
-        qpos, qvel = sim["qpos"], sim["qvel"]
-        q = qpos[..., self._arm_q]
-        qd = qvel[..., self._arm_v]
-        u = par.kp * (q_des - q) + par.kd * (qd_des - qd)
-        if par.torque_limit is not None:
-            u = np.clip(u, -par.torque_limit, par.torque_limit)
-        ball_pos = qpos[..., self._ball_q + np.array([0, 2])]
-        ball_vel = qvel[..., self._ball_v + np.array([0, 2])]
-        dist = self._distance(ball_pos)
+        t = self._terms(sim, q_des, qd_des)
+        unstable = sim["unstable"]
+        ball, effort = t["ball_pos"], t["effort"]
+        if self._models[1] is not None:
+            # Richardson extrapolation of the reward's terms: the error of MuJoCo's
+            # semi-implicit integration is first order in the timestep h, so
+            # x(0) ~ (s x_s - c x_c) / (s - c) from runs at s and c substeps (see
+            # models/thrower/README.md). The trajectories themselves stay the finer real run.
+            simc = self.simulate(q_des, qd_des, coarse=True)
+            tc = self._terms(simc, q_des, qd_des)
+            s, c = self._substeps
+            w = s / (s - c)
+            with np.errstate(over="ignore", invalid="ignore"):
+                ball = w * ball + (1.0 - w) * tc["ball_pos"]
+                effort = w * effort + (1.0 - w) * tc["effort"]
+            unstable = unstable | simc["unstable"]
+        dist = self._distance(ball)
         with np.errstate(over="ignore", invalid="ignore"):
-            effort = np.sum(u**2, axis=(1, 2))
             reward = -REWARD_DISTANCE_WEIGHT * dist**2 - REWARD_EFFORT_WEIGHT * effort
-        unstable = sim["unstable"] | ~np.isfinite(reward)
+        unstable = unstable | ~np.isfinite(reward)
         b = q_des.shape[0]
         return ThrowResult(
             time=np.broadcast_to(np.arange(self.dmp.steps) * self.dmp.dt, (b, self.dmp.steps)),
-            q=q, qd=qd, u=u, q_des=q_des, qd_des=qd_des, ball_pos=ball_pos, ball_vel=ball_vel,
-            reward=reward, distance=dist, unstable=unstable, state_qpos=qpos, state_qvel=qvel,
-            ball_final=ball_pos[:, -1], effort=effort)
+            q=t["q"], qd=t["qd"], u=t["u"], q_des=q_des, qd_des=qd_des, ball_pos=t["ball_pos"],
+            ball_vel=t["ball_vel"], reward=reward, distance=dist, unstable=unstable,
+            state_qpos=sim["qpos"], state_qvel=sim["qvel"], ball_final=ball[:, -1].copy(),
+            effort=effort, physics=self.config.physics)
 
     def rewards(self, thetas: np.ndarray) -> np.ndarray:
         """R(theta) for (B, n_weights) weights -> (B,). Unstable simulations get -inf."""

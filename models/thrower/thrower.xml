@@ -11,17 +11,20 @@
   Ball: a 0.1 kg sphere (radius 0.04 m), a free body held at the end effector by the weld
   equality "hold" until the release (eq_active switched off by the rollout at t = 0.5 s).
 
-  Actuators tau1, tau2: affine PD torques  tau = ctrl - kp q - kd qd  (kp = 1400,
-  kd = 2 sqrt(1400)), so the controller runs inside the physics step; the task sets
-  ctrl = kp q_des + kd qd_des. Gravity compensation of the arm is the links' gravcomp
-  (the task switches it on or off; see thrower.task).
+  Actuators "shoulder", "elbow" (named after their joints): affine PD torques
+  tau = ctrl - kp q - kd qd  (kp = 1400, kd = 2 sqrt(1400) = 74.83), so the controller runs
+  inside the physics step; thrower.task sets ctrl = kp q_des + kd qd_des, held over each 0.01 s
+  control step. Gravity compensation of the arm is the links' gravcomp (thrower.task can
+  override it, and every other value here, through MjSpec: ThrowConfig fields left at None
+  mean "this file's value").
 
-  Timing: control and logging at 100 Hz (0.01 s); physics timestep 0.01/3 s (3 substeps), from
-  the convergence study in README.md.
+  Timing: control and logging at 100 Hz (0.01 s, the DMP's period); physics timestep 0.0025 s
+  (4 substeps). thrower.task's default physics ("accurate") extrapolates the landing point and
+  the effort from this run and one at 0.005 s (Richardson); see README.md for the study.
 -->
 <mujoco model="thrower">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.0033333333333333335" integrator="implicitfast" gravity="0 0 -9.81">
+  <option timestep="0.0025" integrator="implicitfast" gravity="0 0 -9.81">
     <!-- one small constraint island at most (the weld): skip island discovery, ~10% faster -->
     <flag island="disable"/>
   </option>
@@ -54,8 +57,9 @@
 
   <equality>
     <!-- ball held at the hand; the rollout switches it off at the release. solref 0.01 s
-         (3 timesteps) stiffens the soft weld: the ball lags the hand by under about 1 cm in
-         fast swings (tested), 3 cm with the default 0.02 s -->
+         stiffens the soft weld: the ball lags the hand by under about 1 cm in fast swings
+         (tested), 3 cm with the default 0.02 s. MuJoCo clamps the time constant to at least
+         two timesteps, so timesteps up to 0.005 s (2 substeps) keep this same weld -->
     <weld name="hold" body1="forearm" body2="ball" relpose="0 0 1 1 0 0 0" solref="0.01 1"/>
   </equality>
 
@@ -66,9 +70,11 @@
   </actuator>
 
   <keyframe>
-    <!-- hanging straight down, at rest. The PD actuators push with ctrl - kp q - kd qd, so the
-         pose holds only with ctrl = kp q_home = (1400 * -pi, 0): without it the shoulder would
-         push with 4,398 N m. (The task rewrites this ctrl when it overrides kp.) -->
-    <key name="home" qpos="-3.141592653589793 0 0 0 -2 1 0 0 0" ctrl="-4398.229715025710 0"/>
+    <!-- hanging straight down, at rest: the ball in the hand with the hand's orientation (the
+         weld's relpose: turned by -pi about y), 0.11 mm below it, where the soft weld carries
+         its weight. The PD actuators push with ctrl - kp q - kd qd, so the pose holds only with
+         ctrl = kp q_home = (1400 * -pi, 0): without it the shoulder would push with 4,398 N m.
+         (thrower.task rewrites this ctrl when it overrides kp.) -->
+    <key name="home" qpos="-3.141592653589793 0  0 0 -2.000110722792  0 0 -1 0" ctrl="-4398.229715025710 0"/>
   </keyframe>
 </mujoco>

@@ -1,0 +1,243 @@
+"""thrower.task: the physics of a throw (hold, release, flight, kinematics), its convergence,
+the model as the single source of truth, determinism, and bad input."""
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from robokit.errors import InputError
+from robokit.paths import model_path
+from thrower import ThrowTask
+from thrower.task import FAST_SUBSTEPS, ThrowConfig, ThrowResult
+
+# the CMA-ES best throw of `thrower homework` on the fast physics (issue 9)
+BEST = np.array([16, -16, -654, -765, -1248, -31, -401, -1267, -1677, -937], float)
+
+
+@pytest.fixture(scope="module")
+def task():
+    return ThrowTask()
+
+
+def test_ball_attached_before_release_and_parabola_after(task):
+    theta = np.random.default_rng(1).normal(0, 60, (4, 10))
+    r = task.rollout(theta)
+    l1 = l2 = 1.0
+    q = r.q
+    hand = np.stack([l1 * np.sin(q[..., 0]) + l2 * np.sin(q[..., 0] + q[..., 1]),
+                     l1 * np.cos(q[..., 0]) + l2 * np.cos(q[..., 0] + q[..., 1])], axis=-1)
+    rel = task.config.release_step
+    err = np.linalg.norm(r.ball_pos[:, :rel + 1] - hand[:, :rel + 1], axis=-1)
+    assert err.max() < 0.02  # held by the weld (a soft constraint: ~1 cm lag in fast swings)
+    # after release: free flight, the closed-form parabola from the release state, within the
+    # integrator's error: semi-implicit Euler with step h lags it by exactly g h t / 2
+    g, h, dt = 9.81, task.model.opt.timestep, task.dmp.dt
+    for b in range(theta.shape[0]):
+        p0, v0 = r.ball_pos[b, rel + 1], r.ball_vel[b, rel + 1]
+        t = np.arange(0, 100 - rel - 1) * dt
+        x = p0[0] + v0[0] * t
+        z = p0[1] + v0[1] * t - 0.5 * g * t**2
+        zs = r.ball_pos[b, rel + 1:, 1]
+        above = z > -7.9  # before any floor contact
+        np.testing.assert_allclose(r.ball_pos[b, rel + 1:, 0][above], x[above], atol=1e-6)
+        assert np.all(np.abs(zs - z)[above] <= 0.5 * g * h * t[above] + 1e-6)
+        np.testing.assert_allclose(zs[above], (z - 0.5 * g * h * t)[above], atol=1e-6)
+        np.testing.assert_allclose(r.ball_vel[b, rel + 1:, 1][above],
+                                   (v0[1] - g * t)[above], atol=1e-6)
+
+
+def test_forward_kinematics_convention():
+    m = ThrowTask().model
+    d = mujoco.MjData(m)
+    d.qpos[:2] = (0.3, 0.5)
+    mujoco.mj_kinematics(m, d)
+    hand = d.site("hand").xpos
+    np.testing.assert_allclose(hand[[0, 2]], [np.sin(0.3) + np.sin(0.8), np.cos(0.3) + np.cos(0.8)],
+                               atol=1e-12)
+
+
+def test_zero_theta_reward_reproducible(task):
+    a = task.rewards(np.zeros((1, 10)))
+    b = ThrowTask().rewards(np.zeros((1, 10)))
+    assert np.isfinite(a[0]) and a[0] == b[0]
+    r = task.rollout(np.zeros((1, 10)))
+    assert isinstance(r, ThrowResult)
+    d = np.linalg.norm(r.ball_final[0] - [2, 1])
+    assert a[0] == pytest.approx(-1e4 * d**2 - 1e-4 * r.effort[0])
+    for k in ("time", "q", "qd", "u", "q_des", "qd_des", "ball_pos", "ball_vel"):
+        assert getattr(r, k).shape[:2] == (1, 100)
+    # the fast physics: one simulation, so the reward is exactly that of its trajectory
+    fast = ThrowTask(physics="fast").rollout(np.zeros((1, 10)))
+    np.testing.assert_array_equal(fast.ball_final, fast.ball_pos[:, -1])
+    d = np.linalg.norm(fast.ball_pos[0, -1] - [2, 1])
+    assert fast.reward[0] == pytest.approx(-1e4 * d**2 - 1e-4 * np.sum(fast.u ** 2))
+
+
+def test_thread_count_and_batch_split_determinism():
+    th = np.random.default_rng(2).normal(0, 30, (12, 10))
+    one = ThrowTask(threads=1).rewards(th)
+    two = ThrowTask(threads=2).rewards(th)
+    split = np.concatenate([ThrowTask(threads=2).rewards(th[:5]),
+                            ThrowTask(threads=2).rewards(th[5:])])
+    assert np.array_equal(one, two) and np.array_equal(one, split)
+
+
+def test_unstable_weights_are_flagged_not_crashing(task):
+    r = task.rewards(np.full((2, 10), 1e9))
+    assert np.all(np.isneginf(r) | (r < -1e10))
+
+
+def test_rollout_desired_matches_rollout(task):
+    th = np.random.default_rng(5).normal(0, 20, (3, 10))
+    q, qd = task.dmp.rollout(th)
+    a, b = task.rollout(th), task.rollout_desired(q, qd)
+    np.testing.assert_array_equal(a.reward, b.reward)
+
+
+# ---------------------------------------------------------------- convergence (issue 9)
+def _throws():
+    rng = np.random.default_rng(7)
+    return np.concatenate([BEST[None], BEST + rng.normal(0, 10, (4, 10)),
+                           rng.normal(0, 100, (4, 10))])
+
+
+def test_landing_point_converges():
+    """At the default physics the landing point (and the reward) is within 5 mm of a run with a
+    20x finer timestep; the fast physics is not, and the finer run agrees with itself."""
+    th = _throws()
+    default = ThrowTask(threads=2)
+    fine_sub = 20 * default.params.substeps
+    ref = ThrowTask(substeps=fine_sub, threads=2).rollout(th)
+    r = default.rollout(th)
+    err = np.linalg.norm(r.ball_final - ref.ball_final, axis=1)
+    assert err.max() < 5e-3, err
+    # the reward's distance term follows the landing point: |dR| <= 2e4 d |dd| + 1e4 |dd|^2
+    bound = 2e4 * np.maximum(r.distance, ref.distance) * err + 1e4 * err**2
+    effort_err = 1e-4 * np.abs(r.effort - ref.effort)
+    assert np.all(np.abs(r.reward - ref.reward) <= bound + effort_err + 1e-9)
+    assert np.all(effort_err < 2.0)  # reward units; the fast physics errs by about 10
+    # the reference is converged: one plain simulation at the same fine timestep agrees
+    plain = ThrowTask(physics="fast", substeps=fine_sub, threads=2).rollout(th)
+    assert np.linalg.norm(plain.ball_final - ref.ball_final, axis=1).max() < 2.5e-3
+    # "fast" is labelled as such: its first-order error is centimetres
+    fast = ThrowTask(physics="fast", threads=2).rollout(th)
+    assert np.linalg.norm(fast.ball_final - ref.ball_final, axis=1).min() > 1e-2
+
+
+def test_accurate_trajectories_are_one_real_simulation():
+    """The default's trajectories are a plain MuJoCo run at the model's timestep; only the
+    reward's terms are extrapolated, from that run and one at twice the timestep."""
+    th = _throws()[:3]
+    acc = ThrowTask(threads=1)
+    s = acc.params.substeps
+    fine = ThrowTask(physics="fast", substeps=s, threads=1).rollout(th)
+    coarse = ThrowTask(physics="fast", substeps=s // 2, threads=1).rollout(th)
+    r = acc.rollout(th)
+    for k in ("q", "qd", "u", "ball_pos", "ball_vel", "state_qpos", "state_qvel"):
+        np.testing.assert_array_equal(getattr(r, k), getattr(fine, k))
+    w = s / (s - s // 2)
+    np.testing.assert_allclose(r.ball_final, w * fine.ball_final + (1 - w) * coarse.ball_final,
+                               rtol=0, atol=1e-12)
+    np.testing.assert_allclose(r.effort, w * fine.effort + (1 - w) * coarse.effort, rtol=1e-12)
+    assert r.physics == "accurate" and fine.physics == "fast"
+
+
+# ---------------------------------------------------------------- the model is the truth
+def test_parameters_come_from_the_model():
+    m = mujoco.MjModel.from_xml_path(str(model_path("thrower", "scene.xml")))
+    p = ThrowTask().params
+    a = m.actuator("shoulder")
+    assert p.kp == -a.biasprm[1] == 1400.0 and p.kd == -a.biasprm[2] == pytest.approx(
+        2 * math.sqrt(1400))
+    assert p.timestep == m.opt.timestep and p.substeps == round(0.01 / m.opt.timestep)
+    site = m.site("target").pos
+    assert p.target == (site[0], site[2]) == (2.0, 1.0)
+    assert p.gravity_compensation and p.torque_limit is None
+    assert ThrowTask(physics="fast").params.substeps == FAST_SUBSTEPS
+
+
+def test_overrides_are_applied_through_the_spec():
+    t = ThrowTask(kp=2000.0, gravity_compensation=False, torque_limit=300.0, substeps=6,
+                  target=(1.5, 0.5))
+    m, p = t.model, t.params
+    for j in ("shoulder", "elbow"):
+        a = m.actuator(j)
+        np.testing.assert_allclose(a.biasprm[:3], [0, -2000.0, -2 * math.sqrt(2000.0)])
+        assert m.actuator_forcelimited[a.id] and tuple(m.actuator_forcerange[a.id]) == (-300, 300)
+    assert np.all(m.body_gravcomp[[m.body("upper_arm").id, m.body("forearm").id]] == 0)
+    assert p.kp == 2000.0 and p.torque_limit == 300.0 and not p.gravity_compensation
+    assert m.opt.timestep == pytest.approx(0.01 / 6) and p.substeps == 6
+    np.testing.assert_array_equal(t.target, [1.5, 0.5])
+    assert ThrowTask(kd=10.0).params.kd == 10.0 and ThrowTask(kd=10.0).params.kp == 1400.0
+    r = t.rollout(np.random.default_rng(0).normal(0, 300, 10))
+    assert np.abs(r.u).max() <= 300.0
+
+
+@pytest.mark.parametrize("kw", [{}, {"kp": 3000.0}])
+def test_home_keyframe_holds_its_pose(kw):
+    m = ThrowTask(**kw).model
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, m.keyframe("home").id)
+    mujoco.mj_forward(m, d)
+    assert np.abs(d.actuator_force).max() < 1e-9
+    q0 = d.qpos.copy()
+    for _ in range(200):
+        mujoco.mj_step(m, d)
+    np.testing.assert_allclose(d.qpos, q0, rtol=0, atol=1e-9)
+
+
+# ---------------------------------------------------------------- bad input (issue 11)
+@pytest.mark.parametrize("kw,words", [
+    ({"target": (1.0,)}, ["target", "two finite numbers", "(1.0,)"]),
+    ({"target": (1.0, np.nan)}, ["target"]),
+    ({"substeps": 2.5}, ["substeps", "integer", "2.5"]),
+    ({"substeps": True}, ["substeps", "integer"]),
+    ({"substeps": 0}, ["substeps", ">= 1"]),
+    ({"substeps": 2}, ["accurate", ">= 3", "fast"]),
+    ({"substeps_": 4}, ["unknown ThrowTask setting", "'substeps_'", "valid:", "substeps"]),
+    ({"kp": float("nan")}, ["kp", "> 0"]),
+    ({"kd": -1.0}, ["kd", ">= 0"]),
+    ({"torque_limit": 0.0}, ["torque_limit"]),
+    ({"release_step": 100}, ["release_step", "1..99"]),
+    ({"release_step": 50.5}, ["release_step", "integer"]),
+    ({"measure": "farthest"}, ["unknown measure", "final"]),
+    ({"physics": "exact"}, ["unknown physics", "accurate", "fast"]),
+    ({"threads": -1}, ["threads", ">= 0"]),
+    ({"gravity_compensation": "yes"}, ["gravity_compensation"]),
+])
+def test_bad_settings_raise_input_error(kw, words):
+    with pytest.raises(InputError) as exc:
+        ThrowTask(**kw)
+    assert all(w in str(exc.value) for w in words), str(exc.value)
+
+
+def test_config_and_keywords_are_exclusive():
+    with pytest.raises(InputError, match="not both"):
+        ThrowTask(ThrowConfig(), kp=1.0)
+    with pytest.raises(InputError, match="ThrowConfig"):
+        ThrowTask({"kp": 1.0})
+
+
+@pytest.mark.parametrize("theta,words", [
+    (np.zeros((2, 5)), ["(2, 5)", "(10,)", "(B, 10)"]),
+    (np.zeros(9), ["(9,)"]),
+    (np.zeros((0, 10)), ["(0, 10)", "B >= 1"]),
+    (np.zeros((1, 1, 10)), ["(1, 1, 10)"]),
+    (np.r_[np.zeros(9), np.nan], ["non-finite"]),
+    ("ten", ["numbers"]),
+])
+def test_bad_theta_messages_say_the_shape(task, theta, words):
+    with pytest.raises(InputError) as exc:
+        task.rewards(theta)
+    assert all(w in str(exc.value) for w in words), str(exc.value)
+
+
+def test_bad_desired_trajectories(task):
+    with pytest.raises(InputError, match=r"\(B, 100, 2\)"):
+        task.rollout_desired(np.zeros((1, 99, 2)), np.zeros((1, 99, 2)))
+    q = np.zeros((1, 100, 2))
+    q[0, 3, 1] = np.nan
+    with pytest.raises(InputError, match="non-finite"):
+        task.rollout_desired(q, np.zeros_like(q))
