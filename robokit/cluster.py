@@ -9,8 +9,9 @@
   environment) or joins a running cluster (``"auto"``, ``"HOST:PORT"``, ``"ray://HOST:PORT"``,
   or ``RAY_ADDRESS``). Ray's token authentication stays as Ray sets it (on by default for local
   clusters since Ray 2.59: ``ray.init`` generates a token); nothing here turns it off. Ray's
-  own log lines stay off the terminal. A session inside a running one reuses it (and leaves it
-  running), so library code can open a session whatever its caller did.
+  own log lines stay off the terminal. A session opened while Ray already runs in this process
+  reuses that one (its address wins over ``address``) and leaves it running, so library code
+  can open a session whatever its caller did.
 * :func:`map_ordered` runs ``fn(item)`` as one Ray task per item and returns the results in
   the items' order, whatever the order of completion. A task that raises or whose worker dies
   is retried by Ray ``max_retries`` times (3 by default: 4 attempts in all); an item that still

@@ -12,3 +12,9 @@ echo "== thrower 5.4a: parameter-space vs action-space exploration"
 "$PY" -m thrower render --from "$OUT/homework" --out "$OUT/best_throw.mp4"
 "$PY" -m thrower render --from "$OUT/homework" --iterations 0,20,60 --out "$OUT/learning.mp4"
 "$PY" -m thrower bench --render | tee "$OUT/bench.txt"
+if "$PY" -c "import ray" 2>/dev/null; then
+  echo "== thrower tune: Ray Tune over the search settings at the homework's budget (local Ray)"
+  "$PY" -m thrower tune --ray --out "$OUT/tune" --samples 6 | tee "$OUT/tune.txt"
+else
+  echo "(Ray not installed: thrower tune skipped; pip install 'hw5-robot-learning[cluster]')"
+fi

@@ -138,7 +138,6 @@ def test_explore_small(thrower, tmp_path):
     (["train", "--out", "o", "--seed", "-1"], "seed must be an integer >= 0"),
     (["train", "--out", "o", "--episodes", "1.5"], "expected an integer"),
     (["train", "--out", "o", "--method", "cmaes", "--episodes", "1"], "at least 2 episodes"),
-    (["train", "--out", "o", "--ray", "nohost"], "expected 'auto', HOST:PORT"),
     (["homework", "--out", "o", "--trials", "0"], "trials must be an integer >= 1"),
     (["homework", "--out", "o", "--seed=-5"], "seed must be"),
     (["explore", "--out", "o", "--sigma", "1e9"], "unstable"),
@@ -178,6 +177,14 @@ def test_view_without_a_display_says_to_render(thrower, monkeypatch):
     rc, out, err = thrower("view")
     assert rc == 2 and "no display" in err and "`thrower render`" in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_a_bad_ray_address_is_one_line(tmp_path):
+    # in a process of its own: in this one a test session's Ray may run (and would be reused)
+    r = subprocess.run([sys.executable, "-m", "thrower", "train", "--out", str(tmp_path / "o"),
+                        "--ray", "nohost"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "expected 'auto', HOST:PORT" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and not list(tmp_path.iterdir())
 
 
 def test_module_entry_point(tmp_path):
