@@ -30,6 +30,7 @@ import hashlib
 import json
 import math
 import os
+import shutil
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -349,14 +350,31 @@ def generate_shards(out: str | os.PathLike, gen, shard_cfg: ShardConfig, *,
     Without ``shard_cfg.resume`` the folder must be new or empty; with it, the folder's
     manifest must describe the same dataset, and only missing shards are made.
     """
-    from robokit.atomic import check_writable, write_json
+    from robokit.atomic import check_writable
 
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is a file; a sharded dataset is a folder")
     shards = plan(gen, shard_cfg)
     manifest = _manifest(gen, shard_cfg, shards)
+    created = not out.exists()
     check_writable(out / MANIFEST)
+    try:
+        return _generate_into(out, gen, shard_cfg, shards, manifest, mapper, threads, progress)
+    except BaseException:
+        # a folder this call created and that holds no complete shard goes again
+        if created and out.is_dir():
+            with contextlib.suppress(OSError):
+                leftovers = [p for p in out.iterdir() if p.name != ".lock"]
+                if not leftovers:
+                    shutil.rmtree(out)
+        raise
+
+
+def _generate_into(out: Path, gen, shard_cfg: ShardConfig, shards: list[dict], manifest: dict,
+                   mapper, threads, progress) -> dict:
+    from robokit.atomic import write_json
+
     with _lock(out):
         old = None
         if (out / MANIFEST).exists():
