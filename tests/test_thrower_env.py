@@ -17,7 +17,7 @@ def test_episodic_shares_the_tasks_compiled_model():
     ts = env.step(theta)
     assert ts.reward == task.rewards(theta[None])[0]
     np.testing.assert_array_equal(ts.observation["ball_position"],
-                                  task.rollout(theta).ball_pos[0, -1])
+                                  task.rollout(theta).ball_final[0])
     np.testing.assert_array_equal(ts.observation["target"], task.target)
 
 

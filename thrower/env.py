@@ -161,9 +161,10 @@ class ThrowerEpisodic(base.Task):
 
     The throw itself runs in the task's batched rollout; the physics (on the task's compiled
     model) is then set to the throw's final state, so ``physics.render()`` shows where the ball
-    ended. The environment steps the physics one timestep after that (dm_control's step), and
-    the observation reports the simulated ball at the throw's last sample. The reward is the
-    task's: with ``physics='accurate'`` it comes from the extrapolated landing point.
+    ended. The environment steps the physics one timestep after that (dm_control's step). The
+    observation's ``ball_position`` is the landing point b_T that the reward scores
+    (``ThrowResult.ball_final``: with ``physics='accurate'`` extrapolated, so that
+    -1e4 |ball_position - target|^2 - 1e-4 effort is the reward).
     """
 
     WEIGHT_LIMIT = WEIGHT_LIMIT
@@ -195,9 +196,9 @@ class ThrowerEpisodic(base.Task):
         r = self._task.rollout(theta)
         reward = float(r.returns[0])
         self._reward = reward if np.isfinite(reward) else -1e12
-        # the simulated ball at the throw's last sample (what the physics shows); with the
-        # accurate physics the reward uses the extrapolated r.ball_final, a few cm away
-        self._ball = r.ball_pos[0, -1].copy()
+        # b_T, the landing point the reward scores (with the accurate physics: extrapolated,
+        # about 2.5 cm from the 4-substep run's last sample that the physics shows)
+        self._ball = r.ball_final[0].copy()
         physics.data.qpos[:] = r.state_qpos[0, -1]
         physics.data.qvel[:] = r.state_qvel[0, -1]
         physics.data.eq_active[physics.model.name2id("hold", "equality")] = 0

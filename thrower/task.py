@@ -118,8 +118,15 @@ class ThrowConfig:
         if self.substeps is not None and (not _is_int(self.substeps) or self.substeps < 1):
             raise InputError(f"substeps must be an integer >= 1 or None (the model's timestep), "
                              f"got {self.substeps!r}")
+        if self.physics == "accurate" and self.substeps is not None and self.substeps < 3:
+            raise InputError(_accurate_substeps_message(self.substeps))
         if not _is_int(self.threads) or self.threads < 0:
             raise InputError(f"threads must be an integer >= 0 (0: all CPUs), got {self.threads!r}")
+
+
+def _accurate_substeps_message(sub: int) -> str:
+    return (f"physics 'accurate' needs substeps >= 3 (it extrapolates from a second run at "
+            f"max(2, substeps // 2) substeps), got {sub}; use physics 'fast' for fewer")
 
 
 def build_model(config: ThrowConfig | None = None) -> mujoco.MjModel:
@@ -301,10 +308,8 @@ class ThrowTask:
         self._spec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_EQ_ACTIVE
         sub = self.params.substeps
         if cfg.physics == "accurate":
-            if sub < 3:
-                raise InputError(f"physics 'accurate' needs substeps >= 3 (it extrapolates from a "
-                                 f"second run at max(2, substeps // 2) substeps), got {sub}; use "
-                                 f"physics 'fast' for fewer")
+            if sub < 3:  # the model's own timestep (substeps None) is too coarse
+                raise InputError(_accurate_substeps_message(sub))
             # the partner run: half the substeps, but never 1 (at 0.01 s the weld's time
             # constant is clamped to two timesteps and the run is outside the smooth regime)
             sub_c = max(2, sub // 2)
