@@ -241,3 +241,28 @@ def test_bad_desired_trajectories(task):
     q[0, 3, 1] = np.nan
     with pytest.raises(InputError, match="non-finite"):
         task.rollout_desired(q, np.zeros_like(q))
+
+
+def test_target_measures_by_hand():
+    # a low target (x, z) = (2, -2): most random throws come down through its height
+    th = np.random.default_rng(4).normal(0, 300, (40, 10))
+    tgt = np.array([2.0, -2.0])
+    final, closest, height = (ThrowTask(physics="fast", measure=m, target=tuple(tgt), threads=1
+                                        ).rollout(th) for m in ("final", "closest", "height"))
+    rel, crossings = 50, 0
+    for i in range(len(th)):
+        d = final.ball_pos[i] - tgt
+        assert final.distance[i] == pytest.approx(np.linalg.norm(d[-1]))
+        assert closest.distance[i] == pytest.approx(np.linalg.norm(d[rel:], axis=1).min())
+        z = d[rel:, 1]
+        cross = np.flatnonzero((z[:-1] > 0) & (z[1:] <= 0))
+        if cross.size:  # linear interpolation of x where the ball comes down through z = -2
+            k = cross[-1]
+            s = z[k] / (z[k] - z[k + 1])
+            x = d[rel + k, 0] + s * (d[rel + k + 1, 0] - d[rel + k, 0])
+            assert height.distance[i] == pytest.approx(abs(x))
+            crossings += 1
+        else:
+            assert height.distance[i] == pytest.approx(np.linalg.norm(d[-1]))
+    assert np.all(closest.distance <= final.distance)
+    assert 5 <= crossings < len(th)  # both branches are exercised
