@@ -226,8 +226,9 @@ class ThrowerEpisodic(SuiteEnv):
         reward = np.where(np.isfinite(returns), returns, -1e12)
         one = self.unflatten(self._flat(self._env.task.get_observation(self._env.physics)))
         obs = np.empty((a.shape[0], self.observation_space.shape[0]))
-        # the suite's observation: the simulated ball at the throw's last sample
-        obs[:, self.observation_slices["ball_position"]] = r.ball_pos[:, -1]
+        # the suite's observation (thrower.env.ThrowerEpisodic): b_T, the landing point that the
+        # reward scores
+        obs[:, self.observation_slices["ball_position"]] = r.ball_final
         obs[:, self.observation_slices["target"]] = one["target"]
         return obs, reward, True, False, {}
 

@@ -84,7 +84,7 @@ def test_episodic_reward_is_the_task_reward():
     assert ts.last()
     assert ts.reward == ThrowTask().rewards(theta[None])[0]
     np.testing.assert_allclose(ts.observation["ball_position"],
-                               ThrowTask().rollout(theta[None])["ball_pos"][0, -1])
+                               ThrowTask().rollout(theta[None]).ball_final[0])
 
 
 def test_torque_episode_return_matches_course_reward_structure():
