@@ -76,6 +76,24 @@ def quiet_mujoco() -> None:
     mujoco.set_mju_user_warning(_mujoco_warning)
 
 
+@contextlib.contextmanager
+def mujoco_warnings_counted():
+    """For library code whose simulations may go unstable (and which detects that from MuJoCo's
+    warning counters): inside the block, MuJoCo's warnings print nothing and write no
+    MUJOCO_LOG.TXT into the current folder. A handler already installed (by the CLI, or by
+    the user) is kept."""
+    import mujoco
+
+    if mujoco.get_mju_user_warning() is not None:
+        yield
+        return
+    mujoco.set_mju_user_warning(_mujoco_warning)
+    try:
+        yield
+    finally:
+        mujoco.set_mju_user_warning(None)
+
+
 def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 

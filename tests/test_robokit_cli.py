@@ -150,3 +150,25 @@ def test_startup_interrupt_is_one_line():
                        timeout=60)
     assert time.time() - t0 < 30
     assert r.returncode == EXIT_INTERRUPTED and r.stderr.strip() == "spinbot: interrupted"
+
+
+def test_library_simulations_leave_no_mujoco_log(tmp_path):
+    """Library code (no CLI) that may go unstable counts MuJoCo's warnings quietly."""
+    code = textwrap.dedent("""
+        import mujoco
+        from robokit.cli import mujoco_warnings_counted
+
+        XML = '<mujoco><worldbody><body><freejoint/><geom size="1"/></body></worldbody></mujoco>'
+        m = mujoco.MjModel.from_xml_string(XML)
+        d = mujoco.MjData(m)
+        with mujoco_warnings_counted():
+            d.qvel[:] = float("nan")
+            mujoco.mj_step(m, d)
+        assert mujoco.get_mju_user_warning() is None  # restored
+        print(int(d.warning[mujoco.mjtWarning.mjWARN_BADQVEL].number))
+    """)
+    r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "1" and r.stderr == ""
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()

@@ -13,17 +13,16 @@ applied through ``MjSpec`` in one place, :func:`build_model`.
 
 from __future__ import annotations
 
-import contextlib
 import copy
 import math
 import numbers
-import os
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
+from robokit.cli import mujoco_warnings_counted
 from robokit.config import option
 from robokit.errors import InputError
 from robokit.paths import model_path
@@ -255,22 +254,6 @@ class ThrowResult:
         return getattr(self, key)
 
 
-@contextlib.contextmanager
-def _quiet_stderr():
-    """Silence MuJoCo's C-level warnings (an unstable rollout prints thousands of lines);
-    instability is detected from the batch's warning counters instead."""
-    try:
-        fd = os.dup(2)
-    except OSError:  # pragma: no cover
-        yield
-        return
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 2)
-            yield
-    finally:
-        os.dup2(fd, 2)
-        os.close(fd)
 
 
 class ThrowTask:
@@ -362,7 +345,7 @@ class ThrowTask:
         q0 = np.asarray(batch.qpos[0]).copy()
         v0 = np.zeros(m.nv)
         w0 = np.asarray(batch.warning[:b]).sum(axis=(1, 2)).copy()
-        with _quiet_stderr():
+        with mujoco_warnings_counted():
             out = batch.rollout((steps - 1) * sub, control=control, control_spec=int(self._spec),
                                 record=("qpos", "qvel"), ids=ids)
         warn = np.asarray(batch.warning[:b]).sum(axis=(1, 2)) - w0
