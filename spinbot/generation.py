@@ -144,18 +144,19 @@ def generate(config: GenerateConfig, progress: bool = False) -> Iterator[Dataset
             des = {"q_des": np.empty((b, n, 3)), "qd_des": np.empty((b, n, 3))}
             for s in range(0, n, steps_per_piece):
                 t = t_all[s : s + steps_per_piece]
-                q_des, qd_des = exc.evaluate(t)
-                des["q_des"][:, s : s + len(t)] = q_des
-                des["qd_des"][:, s : s + len(t)] = qd_des
                 whole = len(t) == n
-                piece = log if whole else {k: np.empty((b, len(t), 3)) for k in log}
+                piece = {**log, **des} if whole else {
+                    k: np.empty((b, len(t), 3)) for k in (*log, *des)}
+
+                def desired(lo, hi, t=t, exc=exc):  # evaluated by each simulation thread
+                    return _subset(exc, np.arange(lo, hi)).evaluate(t)
                 try:
-                    sim.run(q_des, qd_des, out=piece)
+                    sim.run(desired, out=piece, batch=b, samples=len(t))
                 except Unstable as exc_:
                     raise _unstable(exc_, first, (s + exc_.sample) * dt, config) from None
                 if not whole:  # a long trajectory simulated in several pieces
                     for k, v in piece.items():
-                        log[k][:, s : s + len(t)] = v
+                        (log if k in log else des)[k][:, s : s + len(t)] = v
                 if bar is not None:
                     bar.update(b * len(t))
             try:

@@ -112,34 +112,48 @@ class Simulator:
         """Empty (b, n, 3) buffers for q, qd, qdd, u."""
         return {k: np.empty((b, n, 3)) for k in ("q", "qd", "qdd", "u")}
 
-    def run(self, q_des: np.ndarray, qd_des: np.ndarray,
-            out: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+    def run(self, q_des, qd_des: np.ndarray | None = None,
+            out: dict[str, np.ndarray] | None = None, *, batch: int | None = None,
+            samples: int | None = None) -> dict[str, np.ndarray]:
         """Advance simulations 0..B-1 along desired (B, n, 3) trajectories, one control period
-        a sample, and return the logged q, qd, qdd, u (B, n, 3) (into ``out`` if given)."""
-        b, n, _ = q_des.shape
+        a sample, and return the logged q, qd, qdd, u (B, n, 3) (into ``out`` if given).
+
+        ``q_des`` may instead be a function ``(lo, hi) -> (q_des, qd_des)`` of rows lo..hi,
+        (hi - lo, n, 3) each, with ``batch`` = B and ``samples`` = n: each thread then
+        evaluates its own rows, and ``out`` records them too if it has 'q_des' and 'qd_des'.
+        """
+        if callable(q_des):
+            desired, b, n = q_des, batch, samples
+        else:
+            b, n, _ = q_des.shape
+
+            def desired(lo, hi):
+                return q_des[lo:hi], qd_des[lo:hi]
         out = self.buffers(b, n) if out is None else out
-        ff = self.controller.feedforward(q_des, qd_des)
         parts = list(self._parts(b))
         if len(parts) == 1:
-            errors = [self._run_group(*parts[0], ff, out)]
+            errors = [self._run_group(*parts[0], desired, out)]
         else:
             with ThreadPoolExecutor(len(parts)) as pool:
-                errors = list(pool.map(lambda p: self._run_group(*p, ff, out), parts))
+                errors = list(pool.map(lambda p: self._run_group(*p, desired, out), parts))
         failed = [e for e in errors if e is not None]
         if failed:
             raise min(failed, key=lambda e: (e.sample, e.row))
         return out
 
-    def _run_group(self, batch, lo: int, b: int, ff: np.ndarray,
+    def _run_group(self, batch, lo: int, b: int, desired,
                    out: dict[str, np.ndarray]) -> Unstable | None:
         """One group's loop over the control periods; rows lo..lo+b of ``out``."""
+        q_des, qd_des = desired(lo, lo + b)
+        if "q_des" in out:
+            out["q_des"][lo : lo + b], out["qd_des"][lo : lo + b] = q_des, qd_des
+        ff = self.controller.feedforward(q_des, qd_des)
         n = ff.shape[1]
         ids = None if b == batch.nsim else np.arange(b)
         state = batch.state[:b]  # live rows: time, qpos, qvel, ..., ctrl, ...
         x, ctrl, time = state[:, self._x], state[:, self._c], state[:, 0]
         sens = batch.bind("sensordata")[:b]
         gain = np.concatenate([self.controller.kp, self.controller.kd])
-        ff = ff[lo : lo + b]
         lu = out["u"][lo : lo + b]
         lx, lacc = np.empty((b, n, 6)), np.empty((b, n, 3))
         fb, fb6 = np.empty((b, 3)), np.empty((b, 6))
