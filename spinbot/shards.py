@@ -30,6 +30,7 @@ import hashlib
 import json
 import math
 import os
+import shutil
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -130,9 +131,11 @@ def _manifest(gen, shard_cfg: ShardConfig, shards: list[dict]) -> dict:
     from robokit import provenance
     from robokit.atomic import to_jsonable
     from robokit.config import to_dict
+    from spinbot.generation import metadata
     from spinbot.model import build_model, read_params
 
     model = build_model(gen.overrides, scene=False)
+    meta = metadata(gen, read_params(model))
     gen_dict = to_dict(gen)
     gen_dict.pop("threads", None)  # results do not depend on it
     return to_jsonable({
@@ -143,6 +146,8 @@ def _manifest(gen, shard_cfg: ShardConfig, shards: list[dict]) -> dict:
         "trajectories": gen.trajectories,
         "log_dt": float(model.opt.timestep),
         "model": read_params(model).as_dict(),
+        "controller": meta.get("controller"),
+        "integrator": meta.get("integrator"),
         "generator": gen_dict,
         "compression": shard_cfg.compression,
         "shard_seeds": "SeedSequence(generator.seed).spawn(len(shards))[k], first 63 bits",
@@ -292,7 +297,7 @@ def _short(v) -> str:
 
 def _check_same_plan(new: dict, old: dict, out: Path) -> None:
     keys = ("format", "rows", "samples_per_trajectory", "trajectories", "log_dt", "model",
-            "generator", "compression", "shards")
+            "controller", "integrator", "generator", "compression", "shards")
     strip = [{k: v for k, v in s.items() if k in ("file", "trajectories", "rows", "seed")}
              for s in old.get("shards", [])]
     a = {k: new[k] for k in keys}
@@ -345,14 +350,31 @@ def generate_shards(out: str | os.PathLike, gen, shard_cfg: ShardConfig, *,
     Without ``shard_cfg.resume`` the folder must be new or empty; with it, the folder's
     manifest must describe the same dataset, and only missing shards are made.
     """
-    from robokit.atomic import check_writable, write_json
+    from robokit.atomic import check_writable
 
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is a file; a sharded dataset is a folder")
     shards = plan(gen, shard_cfg)
     manifest = _manifest(gen, shard_cfg, shards)
+    created = not out.exists()
     check_writable(out / MANIFEST)
+    try:
+        return _generate_into(out, gen, shard_cfg, shards, manifest, mapper, threads, progress)
+    except BaseException:
+        # a folder this call created and that holds no complete shard goes again
+        if created and out.is_dir():
+            with contextlib.suppress(OSError):
+                leftovers = [p for p in out.iterdir() if p.name != ".lock"]
+                if not leftovers:
+                    shutil.rmtree(out)
+        raise
+
+
+def _generate_into(out: Path, gen, shard_cfg: ShardConfig, shards: list[dict], manifest: dict,
+                   mapper, threads, progress) -> dict:
+    from robokit.atomic import write_json
+
     with _lock(out):
         old = None
         if (out / MANIFEST).exists():
