@@ -16,9 +16,6 @@ FOLDERS = sorted(p for p in MODELS.iterdir() if p.is_dir())
 SCENES = sorted(MODELS.glob("*/scene*.xml"))
 #: what menagerie ships with every model
 LAYOUT = ("README.md", "CHANGELOG.md", "LICENSE", "scene.xml")
-#: folders whose menagerie files come from another branch of this session (the thrower's
-#: CHANGELOG and LICENSE are its helper's); remove once merged
-PENDING = {"thrower"}
 #: object kinds that must carry names: (mjtObj, count attribute)
 KINDS = (("BODY", "nbody"), ("JOINT", "njnt"), ("GEOM", "ngeom"), ("SITE", "nsite"),
          ("CAMERA", "ncam"), ("LIGHT", "nlight"), ("ACTUATOR", "nu"), ("SENSOR", "nsensor"),
@@ -29,8 +26,6 @@ KINDS = (("BODY", "nbody"), ("JOINT", "njnt"), ("GEOM", "ngeom"), ("SITE", "nsit
 @pytest.mark.parametrize("folder", FOLDERS, ids=lambda p: p.name)
 def test_model_folder_layout(folder):
     missing = [f for f in LAYOUT if not (folder / f).is_file()]
-    if missing and folder.name in PENDING:
-        pytest.xfail(f"{folder.name}: {', '.join(missing)} come from its own branch")
     assert not missing, f"models/{folder.name} lacks {', '.join(missing)}"
     own = folder / f"{folder.name}.xml"
     assert own.is_file(), f"models/{folder.name} has no {own.name}"
