@@ -20,7 +20,8 @@ Field metadata understood here:
 * ``n``: a comma-separated list of floats of this length (one value is broadcast).
 * ``parse``: a function str -> value for anything else; ``metavar``: the help's placeholder.
 * ``flag``: the option's name if not ``--field-name``; ``cli=False``: not an option.
-* ``default_text``: what the help says for a ``None`` default (e.g. "the model's value").
+* ``default_text``: what the help says the default is (e.g. "the model's value" for a
+  ``None`` default, "no noise" for an empty dict).
 """
 
 from __future__ import annotations
@@ -142,8 +143,10 @@ def add_options(parser: argparse.ArgumentParser | argparse._ArgumentGroup, cls: 
         text = meta["help"]
         if meta["unit"]:
             text += f" [{meta['unit']}]"
-        if default is None:
-            text += f" (default: {meta['default_text'] or 'none'})"
+        if meta["default_text"]:
+            text += f" (default: {meta['default_text']})"
+        elif default is None:
+            text += " (default: none)"
         else:
             shown = ",".join(f"{v:g}" for v in default) if isinstance(default, tuple) else default
             text += f" (default: {shown})"

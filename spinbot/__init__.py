@@ -16,5 +16,6 @@ __getattr__, __dir__, __all__ = attach(__name__, {
     "generate_dataset": "spinbot.generation",
     "PDController": "spinbot.controller", "Simulator": "spinbot.simulator",
     "course_data_path": "spinbot.data", "load_course_data": "spinbot.data",
+    "replay": "spinbot.generation", "loop_margins": "spinbot.controller",
 })
 __all__ = [*__all__, "__version__"]
