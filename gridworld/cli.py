@@ -1,9 +1,11 @@
-"""``gridworld``: value iteration, policy iteration and Q-learning on grid maps (homework 5.2).
+"""gridworld: value iteration, policy iteration and Q-learning on grid maps (homework 5.2).
 
 States are given as ROW,COL counted from 1, as the homework does. Run
-``gridworld COMMAND --help`` for each command's options and defaults. Exit status: 0 done,
-2 bad input (one line on stderr, nothing written), 3 done but not converged (a warning on
-stderr; the outputs say ``converged: false``), 130 interrupted.
+"gridworld COMMAND --help" for each command's options and defaults.
+
+Exit status: 0 done; 2 bad input (one line on stderr, nothing written); 3 done but value or
+policy iteration stopped at --max-iter before converging (a warning on stderr, the outputs
+say "converged": false); 130 interrupted; 143 terminated.
 """
 
 from __future__ import annotations
@@ -32,7 +34,8 @@ def _add_rewards(p) -> None:
 def build_parser() -> argparse.ArgumentParser:
     from gridworld import config as c
 
-    p = hcli.Parser(prog=PROG, description=__doc__.split("\n\n")[0])
+    intro, *rest = __doc__.split("\n\n")
+    p = hcli.Parser(prog=PROG, description=intro, epilog="\n\n".join(rest).strip())
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def command(name, text, *configs):
@@ -50,6 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
             model, (c.SolveConfig, None), (c.PlotConfig, None))
     command("horizon", "the action in one state for every horizon 1..max (5.2a)", model,
             (c.HorizonConfig, None), (c.OutputConfig, json_only))
+    command("random-map", "write a random map file (the apartment's symbol frequencies)",
+            (c.RandomMapConfig, None))
     command("bench", "the solve pipeline on a large random noisy map, against bare bounds",
             (c.BenchConfig, None), (c.OutputConfig, json_only))
     return p
@@ -95,13 +100,14 @@ def _cmd_solve(a, command: list[str]) -> int:
 def _cmd_plot(a, command: list[str]) -> int:
     from gridworld import plots, problem, report
     from gridworld.config import PlotConfig
+    from robokit import runfolder
 
     model, cfg = _configs(a)
     out = from_args(PlotConfig, a)
     with report.run_folder(out.out, model, cfg, command) as folder:
         sol = problem.solve(model, cfg, panels=True, progress=hcli.progress_enabled())
         names = plots.write_all(folder, sol)
-    for name in names:
+    for name in [*names, runfolder.RUN_FILE]:
         print(out.out / name)
     return _finish(sol)
 
@@ -133,11 +139,19 @@ def _cmd_bench(a, command: list[str]) -> int:
     return 0
 
 
+def _cmd_random_map(a, command: list[str]) -> int:
+    from gridworld import maps
+    from gridworld.config import RandomMapConfig
+
+    print(maps.write_random_map(from_args(RandomMapConfig, a)))
+    return 0
+
+
 def _main(argv: Sequence[str] | None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     a = build_parser().parse_args(argv)
     return {"solve": _cmd_solve, "plot": _cmd_plot, "horizon": _cmd_horizon,
-            "bench": _cmd_bench}[a.command](a, [PROG, *argv])
+            "random-map": _cmd_random_map, "bench": _cmd_bench}[a.command](a, [PROG, *argv])
 
 
 def main(argv: Sequence[str] | None = None) -> int:

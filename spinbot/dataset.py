@@ -155,6 +155,7 @@ def write_chunks(
     path = Path(path)
     ext = check_format(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    check_space(path, n_total)
     meta_json = json.dumps(meta, default=json_default)
     with atomic_path(path) as tmp:
         if ext == ".csv":
@@ -168,6 +169,31 @@ def write_chunks(
                     _write_txt(tmp, cols)
                 del cols
     return path
+
+
+#: bytes on disk per sample and column while writing: .npz and .txt build the columns in
+#: temporary arrays beside the target first (8 bytes each) and then write the file
+_BYTES = {".npz": 16, ".txt": 8 + 17, ".csv": 18}
+
+
+def disk_estimate(ext: str, n_total: int) -> int:
+    """Bytes a dataset of ``n_total`` samples needs on disk while it is written (the
+    desired trajectory included)."""
+    return n_total * len(COLUMNS + DESIRED) * _BYTES[ext]
+
+
+def check_space(path: Path, n_total: int) -> None:
+    """InputError before any work if the target's file system cannot hold the dataset."""
+    import shutil
+
+    need = disk_estimate(check_format(path), n_total)
+    try:
+        free = shutil.disk_usage(path.parent).free
+    except OSError:
+        return
+    if need > free:
+        raise InputError(f"{path}: {n_total} samples need about {need / 2**30:.3g} GiB on disk "
+                         f"while written, {free / 2**30:.3g} GiB are free there")
 
 
 def _peek(chunks: Iterable[Dataset]) -> tuple[Dataset | None, Iterator[Dataset]]:
@@ -290,12 +316,16 @@ def read(path: str | os.PathLike, *, min_samples: int = MIN_SAMPLES) -> Dataset:
         raise
     except (ValueError, KeyError, OSError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
         raise InputError(f"{path}: cannot read {fmt} dataset: {_first_line(exc)}") from exc
-    sig = ds.signals
+    sig, names = ds.signals, SIGNALS
+    if ds.has_desired:
+        sig, names = np.concatenate([sig, ds.desired], axis=1), SIGNALS + DESIRED
     if not np.all(np.isfinite(sig)):
         bad = np.argwhere(~np.isfinite(sig))[0]
         raise InputError(
-            f"{path}: non-finite value in signal {SIGNALS[bad[1]]} at sample {bad[0]}"
+            f"{path}: non-finite value in signal {names[bad[1]]} at sample {bad[0]}"
         )
+    if not np.all(np.isfinite(ds.t)):
+        raise InputError(f"{path}: non-finite time at sample {int(np.argmax(~np.isfinite(ds.t)))}")
     if len(ds) < min_samples:
         raise InputError(f"{path}: {len(ds)} samples, at least {min_samples} are needed")
     return ds

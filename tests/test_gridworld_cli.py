@@ -64,6 +64,7 @@ def test_big_maps_are_summarized_and_written(gridworld, tmp_path):
         assert z["values"][5, 7] == 5000
         meta = json.loads(str(z["settings"]))
         assert meta["settings"]["horizon"] == 5 and meta["provenance"]["command"][1] == "solve"
+        assert meta["provenance"]["versions"]["numpy"] == np.__version__
     rc, out, _ = gridworld("solve", "--map", p, "--horizon", "5", "--out", tmp_path / "s.json")
     obj = json.loads((tmp_path / "s.json").read_text())
     assert np.array(obj["values"]).shape == (70, 80)
@@ -146,6 +147,8 @@ def test_not_converged_is_reported(gridworld):
     (["bench", "--seed=-3"], "--seed must be"),
     (["bench", "--size", "1000000"], "needs about"),
     (["plot", "--horizon", "3"], "needs --out DIR"),
+    (["random-map", "--rows", "0", "--out", "m.txt"], "--rows must be"),
+    (["random-map"], "needs --out FILE"),
 ])
 def test_bad_arguments(gridworld, args, word, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -177,10 +180,34 @@ def test_bad_outputs_are_refused_before_the_work(gridworld, tmp_path, monkeypatc
     assert not calls  # refused before solving
 
 
+def test_a_full_disk_is_one_line_and_leaves_nothing(gridworld, tmp_path, monkeypatch):
+    import errno
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(np, "savez", full)
+    rc, out, err = gridworld("solve", "--horizon", "3", "--out", tmp_path / "s.npz")
+    assert rc == 2 and "no space left on device" in err and len(err.strip().splitlines()) == 1
+    assert not list(tmp_path.iterdir())
+
+
 def test_work_that_cannot_fit_is_refused(gridworld, monkeypatch):
     monkeypatch.setattr(memory, "available_bytes", lambda: 5_000)
     rc, out, err = gridworld("solve", "--gamma", "0.8", "--method", "qlearning")
     assert rc == 2 and "Q-learning on 9 x 10 cells needs about" in err
+
+
+def test_random_map_round_trip(gridworld, tmp_path):
+    rc, out, _ = gridworld("random-map", "--rows", "7", "--cols", "11", "--seed", "5", "--out",
+                           tmp_path / "r.txt")
+    assert rc == 0 and out.strip() == str(tmp_path / "r.txt")
+    from gridworld import maps
+
+    np.testing.assert_array_equal(maps.load_map(tmp_path / "r.txt"),
+                                  maps.random_map(7, 11, np.random.default_rng(5)))
+    rc, out, _ = gridworld("solve", "--map", tmp_path / "r.txt", "--horizon", "3")
+    assert rc == 0 and "(7 x 11, deterministic)" in out
 
 
 def test_module_entry_point():

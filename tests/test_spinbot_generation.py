@@ -1,5 +1,7 @@
 """spinbot.generation: configuration, determinism, chunking, metadata."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -54,9 +56,67 @@ def test_metadata_reproduces():
     ds = generate_dataset(GenerateConfig(samples=50, seed=3, overrides={"m2": 2.0}))
     meta = ds.meta
     assert meta["params"]["m2"] == pytest.approx(2.0)
-    assert "PD" in meta["controller"]
+    assert meta["controller"]["kind"].startswith("digital PD") and meta["controller"]["rate_hz"] == 500
     cfg = GenerateConfig(**meta["config"])
     assert cfg.overrides == ModelOverrides(m2=2.0)
     again = generate_dataset(cfg)
     assert np.array_equal(again.signals, ds.signals)
     assert cfg.seed == 3
+
+
+def _flags():
+    """Every option a command line generated from the configs has."""
+    from robokit.cli import Parser
+    from robokit.config import add_options
+
+    p = Parser(prog="x")
+    add_options(p, GenerateConfig)
+    add_options(p, ModelOverrides)
+    return {s for a in p._actions for s in a.option_strings}
+
+
+@pytest.mark.parametrize("kw,msg", [
+    (dict(overrides=dict(damping=1e12)), "lower --damping"),
+    (dict(overrides=dict(g=1e300)), "lower --gravity"),
+    (dict(overrides=dict(m1=1e300)), "--m1"),
+    (dict(overrides=dict(q3_range=(0.1, 1e9))), "--q3-range upper end"),
+    (dict(fmax=1e6), "Nyquist"),
+    (dict(fmax=100.0), "left its range"),
+    (dict(overrides=dict(m2=0.3)), "unstable at inertia"),
+    (dict(overrides=dict(kp=(1e9, 1e9, 1e9))), "lower --kp"),
+    (dict(overrides=dict(rate=50)), "50 Hz digital PD is unstable"),
+    (dict(samples=10**11), "GiB"),
+])
+def test_configurations_that_cannot_work_are_refused(kw, msg):
+    kw = {"samples": 500, **kw}
+    with pytest.raises(InputError, match=msg) as exc:
+        generate_dataset(GenerateConfig(**kw))
+    text = str(exc.value)
+    assert "\n" not in text
+    import re
+
+    named = set(re.findall(r"--[a-z0-9-]+", text))
+    assert named <= _flags(), named - _flags()  # advice names only options that exist
+
+
+def test_configurations_near_the_limits_work():
+    for ov in (dict(end_effector="racket"), dict(friction=(1.0, 0.5, 1.0)), dict(m2=1.0),
+               dict(rate=1000)):
+        ds = generate_dataset(GenerateConfig(samples=300, overrides=ov))
+        assert np.all(np.isfinite(ds.signals))
+
+
+def test_replay_reproduces_the_dataset_and_follows_other_models():
+    from spinbot.generation import replay
+
+    ds = generate_dataset(GenerateConfig(samples=400, trajectories=3, seed=8))
+    again = replay(ds)
+    np.testing.assert_allclose(again.signals, ds.signals, rtol=0, atol=1e-12)
+    heavier = replay(ds, {"m2": 2.0})
+    assert np.abs(heavier.q - ds.q).max() > 1e-3  # a different model moves differently
+    np.testing.assert_array_equal(heavier.q_des, ds.q_des)
+    part = ds.select(ds.traj != 1)  # trajectories of any subset, aligned sample for sample
+    np.testing.assert_allclose(replay(part).signals, part.signals, rtol=0, atol=1e-12)
+    bare = dataclasses.replace(ds, q_des=None, qd_des=None)
+    with pytest.raises(InputError, match="no desired trajectory"):
+        replay(bare)
