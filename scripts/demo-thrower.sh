@@ -14,7 +14,7 @@ echo "== thrower 5.4a: parameter-space vs action-space exploration"
 "$PY" -m thrower bench --render | tee "$OUT/bench.txt"
 if "$PY" -c "import ray" 2>/dev/null; then
   echo "== thrower tune: Ray Tune over the search settings at the homework's budget (local Ray)"
-  "$PY" -m thrower tune --ray --out "$OUT/tune" --samples 6 | tee "$OUT/tune.txt"
+  "$PY" -m thrower tune --ray --out "$OUT/tune" --samples 5 --trials 2 | tee "$OUT/tune.txt"
 else
   echo "(Ray not installed: thrower tune skipped; pip install 'hw5-robot-learning[cluster]')"
 fi
