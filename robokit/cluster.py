@@ -245,4 +245,5 @@ def add_option(parser, what: str = "one task per trial") -> None:
         "--ray", nargs="?", const=None, default=NO_RAY, metavar="ADDRESS",
         help=f"run on Ray ({what}): no value starts a local Ray on this machine's CPUs "
              "(or joins RAY_ADDRESS if set); 'auto' or HOST:PORT joins a running cluster; "
-             f"results are the same bit for bit (default: no Ray; needs {INSTALL})")
+             f"results are the same bit for bit; a failed task is retried {MAX_RETRIES} times "
+             f"(default: no Ray; needs {INSTALL})")
