@@ -148,7 +148,8 @@ def add_options(parser: argparse.ArgumentParser | argparse._ArgumentGroup, cls: 
         elif default is None:
             text += " (default: none)"
         else:
-            shown = ",".join(f"{v:g}" for v in default) if isinstance(default, tuple) else default
+            shown = (",".join(f"{v:g}" if isinstance(v, int | float) else str(v) for v in default)
+                     if isinstance(default, tuple) else default)
             text += f" (default: {shown})"
         base = _strip_optional(hints[f.name])
         kwargs: dict[str, Any] = {"dest": f.name, "default": default,

@@ -29,5 +29,11 @@ def machine() -> dict:
 
 
 def command() -> list[str]:
-    """The command line of this process (program name and arguments)."""
-    return [os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else "python", *sys.argv[1:]]
+    """The command line of this process (program name and arguments); ``python -m thrower``
+    is recorded as ``thrower``."""
+    if not sys.argv or not sys.argv[0]:
+        return ["python"]
+    prog = os.path.basename(sys.argv[0])
+    if prog == "__main__.py":
+        prog = os.path.basename(os.path.dirname(os.path.abspath(sys.argv[0])))
+    return [prog, *sys.argv[1:]]

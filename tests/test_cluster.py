@@ -13,13 +13,6 @@ from robokit.errors import InputError
 pytest.importorskip("ray")
 
 
-@pytest.fixture(scope="session")
-def ray_session():
-    """One local Ray (2 CPUs) for the whole test session (reused by every test file)."""
-    with cluster.session(num_cpus=2) as s:
-        yield s
-
-
 def test_session_reuses_a_running_one(ray_session):
     assert ray_session.cpus >= 2 and ray_session.nodes >= 1 and ray_session.address
     with cluster.session() as inner:

@@ -5,7 +5,6 @@ import json
 import numpy as np
 import pytest
 
-from robokit import cluster
 from robokit.atomic import dumps
 from robokit.errors import InputError
 from thrower import experiments, exploration
@@ -19,14 +18,6 @@ KEYS = ("returns", "mean_return", "mu", "sigma", "diverged_at", "best_return", "
 @pytest.fixture(scope="module")
 def task():
     return ThrowTask()
-
-
-@pytest.fixture(scope="session")
-def ray_session():
-    """One local Ray (2 CPUs) per test session; reuses the one another test file started."""
-    pytest.importorskip("ray")
-    with cluster.session(num_cpus=2) as s:
-        yield s
 
 
 def same(a, b) -> bool:

@@ -3,19 +3,10 @@
 import numpy as np
 import pytest
 
-from robokit import cluster
 from robokit.errors import InputError
 from thrower import tune
 from thrower.search import run_many
 from thrower.task import ThrowTask
-
-
-@pytest.fixture(scope="session")
-def ray_session():
-    """One local Ray (2 CPUs) per test session; reuses the one another test file started."""
-    pytest.importorskip("ray")
-    with cluster.session(num_cpus=2) as s:
-        yield s
 
 
 def test_tune_rows_are_the_settings_run_here(ray_session, tmp_path):

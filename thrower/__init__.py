@@ -10,6 +10,8 @@ __getattr__, __dir__, __all__ = attach(__name__, {
     "DMP": "thrower.dmp", "desired_trajectory": "thrower.dmp",
     "ThrowConfig": "thrower.task", "ThrowTask": "thrower.task",
     "SearchConfig": "thrower.search", "run_many": "thrower.search",
-    "homework": "thrower.experiments",
+    "homework": "thrower.experiments", "SweepConfig": "thrower.experiments",
+    "run_configs": "thrower.experiments", "ExploreConfig": "thrower.exploration",
+    "TuneConfig": "thrower.tune",
 })
 __all__ = [*__all__, "__version__"]

@@ -246,15 +246,6 @@ class ThrowResult:
         """(B,) the reward, -inf where the simulation is unstable (what the search maximizes)."""
         return np.where(self.unstable, -np.inf, self.reward)
 
-    def __getitem__(self, key: str) -> np.ndarray:
-        """Transitional dict-style access (``r["reward"]``) for callers not yet migrated to
-        attributes; to be removed once every caller uses attributes."""
-        if key not in self.__dataclass_fields__:
-            raise KeyError(key)
-        return getattr(self, key)
-
-
-
 
 class ThrowTask:
     """The ball-throwing task. ``rewards(thetas)`` maps (B, n_weights) DMP weights to (B,) returns.
