@@ -62,6 +62,12 @@ def check_writable(path: str | os.PathLike, *, folder: bool = False) -> Path:
     Creates the parent folders, then a probe file beside the target, and removes the probe.
     ``folder``: the target is a folder (it must not be an existing file)."""
     path = Path(path)
+    if str(path) in ("", "."):
+        raise InputError("an empty output path")
+    if path.is_symlink():
+        path = Path(os.path.realpath(path))
+    if not folder and path.exists() and not path.is_file() and not path.is_dir():
+        return path  # a device or a FIFO: written into, not replaced (see atomic_path)
     if folder:
         if path.exists() and not path.is_dir():
             raise InputError(f"{path}: exists and is a file, not a folder")
@@ -84,23 +90,40 @@ def check_writable(path: str | os.PathLike, *, folder: bool = False) -> Path:
 def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[Path]:
     """Yield a temporary path in the target's folder; rename it to ``path`` on success."""
     path = Path(path)
+    if str(path) in ("", "."):
+        raise InputError("an empty output path")
+    if path.is_symlink():  # write where the link points; the link stays a link
+        path = Path(os.path.realpath(path))
     if path.is_dir():
         raise InputError(f"{path}: is a folder, not a file")
+    if path.exists() and not path.is_file():
+        # a device, a FIFO or a socket (/dev/null, /dev/full, a named pipe): write into it, as a
+        # plain open() would, instead of replacing the node by a regular file
+        yield path
+        return
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except FileExistsError as exc:
         raise InputError(f"{path.parent}: a part of the path is a file, not a folder") from exc
+    except OSError as exc:
+        raise InputError(f"cannot write {path}: {describe_os_error(exc)}") from exc
     mode = _target_mode(path)
-    fd, tmp = tempfile.mkstemp(
-        prefix=f".{path.name}.", suffix=suffix if suffix is not None else path.suffix,
-        dir=path.parent,
-    )
+    try:
+        fd, tmp = tempfile.mkstemp(
+            prefix=f".{path.name}.", suffix=suffix if suffix is not None else path.suffix,
+            dir=path.parent,
+        )
+    except OSError as exc:
+        raise InputError(f"cannot write {path}: {describe_os_error(exc, path.parent)}") from exc
     os.close(fd)
     tmp_path = Path(tmp)
     try:
         yield tmp_path
         os.chmod(tmp_path, mode)
-        os.replace(tmp_path, path)
+        try:
+            os.replace(tmp_path, path)
+        except OSError as exc:
+            raise OSError(exc.errno, exc.strerror, str(path)) from exc
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             tmp_path.unlink()

@@ -52,8 +52,19 @@ class Parser(argparse.ArgumentParser):
         self._negative_number_matcher = _NEGATIVE
         self._has_negative_number_optionals = []
 
+    def _print_message(self, message, file=None):
+        # argparse ignores write errors (--help > /dev/full would exit 0): let run() report them
+        if message:
+            (file or sys.stderr).write(message)
+
+    def _get_value(self, action, arg_string):
+        if action.type is Path and not arg_string.strip():
+            name = "/".join(action.option_strings) or action.metavar or action.dest
+            raise argparse.ArgumentError(action, f"an empty path is not a path ({name})")
+        return super()._get_value(action, arg_string)
+
     def error(self, message: str):
-        message = " ".join(str(message).split())
+        message = _one_line(message)
         self.exit(EXIT_USER, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
@@ -94,8 +105,11 @@ def mujoco_warnings_counted():
         mujoco.set_mju_user_warning(None)
 
 
-def _one_line(text: str) -> str:
-    return " ".join(str(text).split())
+def _one_line(text: str, limit: int = 400) -> str:
+    """One printable line: whitespace folded, control characters and raw bytes replaced."""
+    line = " ".join(str(text).split())
+    line = "".join(c if c.isprintable() else "?" for c in line)
+    return line if len(line) <= limit else line[: limit - 3] + "..."
 
 
 def run(main: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None, prog: str,
@@ -116,7 +130,12 @@ def run(main: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None,
             warnings.simplefilter("ignore")  # third-party warning text never reaches the terminal
             if uses_mujoco:
                 quiet_mujoco()
-            return main(argv)
+            try:
+                status = main(argv)
+            except SystemExit as exc:  # argparse: --help (0) or an error already printed (2)
+                status = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+            sys.stdout.flush()  # a full disk or a closed pipe on stdout is reported here
+            return status
     except RobokitError as exc:
         _say(f"{prog}: error: {_one_line(exc)}")
         return EXIT_USER

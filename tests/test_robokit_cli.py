@@ -172,3 +172,32 @@ def test_library_simulations_leave_no_mujoco_log(tmp_path):
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "1" and r.stderr == ""
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_help_into_a_full_disk_is_reported(tmp_path):
+    code = ("import sys\nfrom robokit.cli import Parser, run\n"
+            "def main(argv):\n    Parser(prog='tool').parse_args(argv)\n    return 0\n"
+            "sys.exit(run(main, ['--help'], 'tool', uses_mujoco=False))")
+    with open("/dev/full", "w") as full:
+        r = subprocess.run([sys.executable, "-c", code], stdout=full, stderr=subprocess.PIPE,
+                           text=True, timeout=60)
+    assert r.returncode == EXIT_USER and r.stderr.strip() == "tool: error: no space left on device"
+
+
+def test_empty_path_arguments_are_refused(capsys):
+    from pathlib import Path
+
+    p = Parser(prog="tool")
+    p.add_argument("--out", type=Path)
+    with pytest.raises(SystemExit):
+        p.parse_args(["--out", ""])
+    assert "an empty path" in capsys.readouterr().err
+
+
+def test_raw_bytes_never_reach_the_terminal(capsys):
+    def fail():
+        raise InputError("bad file: \x00\x1b[31m\xff" + "x" * 1000)
+
+    status, lines = call(fail, capsys)
+    assert status == EXIT_USER and len(lines) == 1
+    assert lines[0].isprintable() and len(lines[0]) < 450

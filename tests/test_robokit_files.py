@@ -154,3 +154,21 @@ def test_run_folder_checks_the_location_before_the_work(tmp_path, monkeypatch):
     with pytest.raises(InputError, match="read-only file system"), run_folder(tmp_path / "r"):
         work.append("done")  # never reached
     assert work == []
+
+
+def test_devices_and_links_are_written_through_not_replaced(tmp_path):
+    link = tmp_path / "link.json"
+    link.symlink_to(tmp_path / "real.json")
+    write_json(link, {"x": 1})
+    assert link.is_symlink() and json.loads((tmp_path / "real.json").read_text()) == {"x": 1}
+    with pytest.raises(OSError) as e:  # /dev/full stays a device: the write fails, as open() would
+        write_json("/dev/full", {"x": 1})
+    assert e.value.errno == errno.ENOSPC
+    assert stat.S_ISCHR(os.stat("/dev/full").st_mode)
+
+
+def test_empty_output_path_is_refused():
+    with pytest.raises(InputError, match="empty output path"):
+        write_json("", {"x": 1})
+    with pytest.raises(InputError, match="empty output path"):
+        check_writable("")
