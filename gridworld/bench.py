@@ -20,9 +20,10 @@ import tracemalloc
 
 import numpy as np
 
-from gridworld import maps, mdp, memory, report, solvers
+from gridworld import maps, mdp, report, solvers
 from gridworld.config import BenchConfig, ModelConfig, SolveConfig
 from gridworld.problem import Solution
+from robokit import memory
 
 
 def bench_bytes(size: int, horizon: int) -> int:

@@ -111,7 +111,7 @@ def load_map(path: str | os.PathLike | None) -> np.ndarray:
     """The apartment (``None``) or a map file."""
     if path is None:
         return parse_map(APARTMENT, "apartment")
-    from gridworld import memory
+    from robokit import memory
 
     path = Path(path)
     if not path.is_file():
@@ -164,7 +164,7 @@ def map_text(grid: np.ndarray) -> str:
 
 def write_random_map(cfg) -> Path:
     """Write the random map of a :class:`gridworld.config.RandomMapConfig` to ``cfg.out``."""
-    from gridworld import memory
+    from robokit import memory
     from robokit.atomic import atomic_open, check_writable
 
     memory.check(cfg.rows * cfg.cols * 16, f"a {cfg.rows} x {cfg.cols} map")

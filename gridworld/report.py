@@ -13,10 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from gridworld import memory
 from gridworld.config import JSON_MAX_CELLS
 from gridworld.mdp import ACTIONS
 from gridworld.problem import TIE_RULE, Solution
+from robokit import memory
 from robokit.atomic import (
     atomic_open,
     atomic_path,

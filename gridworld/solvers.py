@@ -19,8 +19,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gridworld import memory
 from gridworld.mdp import FusedBackup, GridMDP, PaddedGrid
+from robokit import memory
 from robokit.errors import InputError
 
 TIE_TOL = 1e-9

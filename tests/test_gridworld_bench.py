@@ -1,9 +1,10 @@
-"""gridworld.bench and gridworld.memory: the benchmark's record, memory estimates."""
+"""gridworld.bench and robokit.memory: the benchmark's record, memory estimates."""
 
 import pytest
 
-from gridworld import bench, memory
+from gridworld import bench
 from gridworld.config import BenchConfig
+from robokit import memory
 from robokit.errors import InputError
 
 

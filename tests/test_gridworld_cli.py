@@ -7,7 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from gridworld import cli, memory
+from gridworld import cli
+from robokit import memory
 
 
 @pytest.fixture

@@ -51,7 +51,7 @@ def test_load_map(tmp_path):
 
 
 def test_load_map_refuses_a_file_larger_than_memory(tmp_path, monkeypatch):
-    from gridworld import memory
+    from robokit import memory
 
     p = tmp_path / "m.txt"
     p.write_text(". " * 500 + "\n")

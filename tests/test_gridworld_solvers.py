@@ -5,8 +5,9 @@ import itertools
 import numpy as np
 import pytest
 
-from gridworld import maps, memory, solvers
+from gridworld import maps, solvers
 from gridworld import mdp as M
+from robokit import memory
 from robokit.errors import InputError
 
 TINY = ". D\nO T\n"

@@ -403,6 +403,12 @@ def run_trials(units: Sequence[tuple[SearchConfig, Sequence[int]]],
     """Run (configuration, trial indices) units side by side; each iteration is one batched
     ``evaluate`` call on every unit's samples. Returns one partial result per unit (arrays over
     its trials, for :func:`merge_trials`)."""
+    from robokit import memory
+
+    # history (returns, mu, sigma per iteration) and one iteration's samples, before allocating
+    need = sum(len(t) * (c.iterations * c.episodes + 2 * (c.iterations + 1) * dim
+                         + 2 * c.episodes * dim) * 8.0 for c, t in units)
+    memory.check(need, "the search's history", "fewer trials, iterations or episodes")
     states = [_Unit(c, dim, t) for c, t in units]
     n_iter = max((s.cfg.iterations for s in states), default=0)
     bar = None

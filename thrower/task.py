@@ -297,6 +297,22 @@ class ThrowTask:
         self._batches: list[mjbatch.Batch | None] = [None, None]
 
     @property
+    def bytes_per_rollout(self) -> float:
+        """Memory one throw of a batch needs while it is simulated [bytes]: the recorded states
+        and controls at every physics step, for each run the physics makes (an estimate)."""
+        m = self.model
+        per_step = (m.nq + m.nv + m.nu + 1) * 8.0 * 2  # recorded state, controls and their copy
+        steps = sum((self.dmp.steps - 1) * s for s in self._substeps if s)
+        return per_step * steps
+
+    def check_batch(self, batch: int) -> None:
+        """Refuse, before allocating, a batch of throws that does not fit in memory."""
+        from robokit import memory
+
+        memory.check(batch * self.bytes_per_rollout, f"{batch} throws simulated at once",
+                     "fewer trials or episodes per iteration")
+
+    @property
     def n_weights(self) -> int:
         return self.dmp.n_weights
 
@@ -444,4 +460,5 @@ class ThrowTask:
                              f"{tuple(np.shape(thetas))}")
         if not np.all(np.isfinite(t)):
             raise InputError("theta has non-finite values (NaN or inf)")
+        self.check_batch(t.shape[0])
         return t

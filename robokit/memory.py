@@ -1,4 +1,5 @@
-"""Memory estimates, checked against the machine before large arrays are allocated."""
+"""Memory estimates, checked against the machine before large arrays are allocated (every
+command that can be asked for more than the machine holds uses it)."""
 
 from __future__ import annotations
 
