@@ -424,7 +424,7 @@ def select(manifest: dict, names: str | Sequence[str] | None) -> list[str]:
 
 
 def iter_shard(path: str | os.PathLike, *, log_dt: float | None = None,
-               batch_rows: int = 1 << 20) -> Iterator[Dataset]:
+               batch_rows: int = ROW_GROUP) -> Iterator[Dataset]:
     """The samples of one shard as Dataset chunks (record batches), without loading it whole."""
     _, pq = _pyarrow()
     path = Path(path)
