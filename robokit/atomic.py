@@ -38,10 +38,17 @@ def _target_mode(path: Path, base: int = 0o666) -> int:
 def describe_os_error(exc: OSError, path: str | os.PathLike | None = None) -> str:
     """One line naming the path and the problem, e.g. 'out/x.npz: no space left on device'."""
     where = exc.filename if exc.filename is not None else path
+    what = os_reason(exc)
+    return f"{where}: {what}" if where is not None else what
+
+
+def os_reason(exc: OSError) -> str:
+    """The problem alone, in words ('no space left on device')."""
+    where = exc.filename
     if exc.errno == errno.EEXIST and where is not None and Path(where).exists() \
             and not Path(where).is_dir():
-        return f"{where}: is a file, not a folder"
-    what = {
+        return "is a file, not a folder"
+    return {
         errno.ENOSPC: "no space left on device",
         errno.EROFS: "read-only file system",
         errno.EACCES: "permission denied",
@@ -53,7 +60,6 @@ def describe_os_error(exc: OSError, path: str | os.PathLike | None = None) -> st
         errno.EDQUOT: "disk quota exceeded",
         errno.ENAMETOOLONG: "name too long",
     }.get(exc.errno, (exc.strerror or str(exc)).lower())
-    return f"{where}: {what}" if where is not None else what
 
 
 def check_writable(path: str | os.PathLike, *, folder: bool = False) -> Path:
@@ -82,7 +88,7 @@ def check_writable(path: str | os.PathLike, *, folder: bool = False) -> Path:
     except FileExistsError as exc:
         raise InputError(f"{parent}: a part of the path is a file, not a folder") from exc
     except OSError as exc:
-        raise InputError(f"cannot write {path}: {describe_os_error(exc)}") from exc
+        raise InputError(f"cannot write {path}: {os_reason(exc)}") from exc
     return path
 
 
@@ -106,7 +112,7 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     except FileExistsError as exc:
         raise InputError(f"{path.parent}: a part of the path is a file, not a folder") from exc
     except OSError as exc:
-        raise InputError(f"cannot write {path}: {describe_os_error(exc)}") from exc
+        raise InputError(f"cannot write {path}: {os_reason(exc)}") from exc
     mode = _target_mode(path)
     try:
         fd, tmp = tempfile.mkstemp(
@@ -114,7 +120,7 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
             dir=path.parent,
         )
     except OSError as exc:
-        raise InputError(f"cannot write {path}: {describe_os_error(exc, path.parent)}") from exc
+        raise InputError(f"cannot write {path}: {os_reason(exc)}") from exc
     os.close(fd)
     tmp_path = Path(tmp)
     try:

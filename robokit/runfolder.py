@@ -27,7 +27,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from robokit.atomic import describe_os_error, umask, write_json
+from robokit.atomic import os_reason, umask, write_json
 from robokit.errors import InputError
 
 RUN_FILE = "run.json"
@@ -52,7 +52,7 @@ def check_run_location(out: Path) -> None:
         try:
             nonempty = any(out.iterdir())
         except OSError as exc:
-            raise InputError(f"cannot use {out}: {describe_os_error(exc)}") from exc
+            raise InputError(f"cannot use {out}: {os_reason(exc)}") from exc
         if nonempty:
             raise InputError(f"{out}: folder is not empty and holds no {RUN_FILE} (not a run "
                              "folder); choose a new or empty folder")
@@ -72,12 +72,12 @@ def run_folder(out: str | os.PathLike, *, configs: dict[str, Any] | None = None,
     except FileExistsError as exc:
         raise InputError(f"{parent}: a part of the path is a file, not a folder") from exc
     except OSError as exc:
-        raise InputError(f"cannot create {parent}: {describe_os_error(exc)}") from exc
+        raise InputError(f"cannot create {parent}: {os_reason(exc)}") from exc
     lock_path = parent / f".{out.name}.lock"
     try:
         lock = open(lock_path, "w")  # noqa: SIM115 - held for the whole run
     except OSError as exc:
-        raise InputError(f"cannot write in {parent}: {describe_os_error(exc)}") from exc
+        raise InputError(f"cannot write in {parent}: {os_reason(exc)}") from exc
     try:
         try:
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -88,7 +88,7 @@ def run_folder(out: str | os.PathLike, *, configs: dict[str, Any] | None = None,
             tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=parent))
             os.chmod(tmp, 0o777 & ~umask())
         except OSError as exc:
-            raise InputError(f"cannot write in {parent}: {describe_os_error(exc)}") from exc
+            raise InputError(f"cannot write in {parent}: {os_reason(exc)}") from exc
         started, t0 = time.strftime("%Y-%m-%dT%H:%M:%S%z"), time.perf_counter()
         try:
             yield tmp

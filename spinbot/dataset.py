@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from robokit.atomic import atomic_path, json_default
+from robokit.atomic import atomic_path, json_default, os_reason
 from robokit.errors import InputError
 
 SIGNALS = tuple(
@@ -290,6 +290,8 @@ def detect_format(path: Path) -> str:
         head = fh.read(4096)
     if head.startswith(b"PK"):
         return ".npz"
+    if path.suffix.lower() == ".npz" or b"\x00" in head:
+        return "binary"  # not a zip archive, and no text dataset holds NUL bytes
     text = head.decode("ascii", errors="replace")
     first = next((ln for ln in text.splitlines() if ln.strip()), "")
     if first.startswith("# meta:") or (first.startswith("t,") and "," in first):
@@ -304,7 +306,13 @@ def read(path: str | os.PathLike, *, min_samples: int = MIN_SAMPLES) -> Dataset:
         raise InputError(f"{path}: no such file")
     if path.is_dir():
         raise InputError(f"{path}: is a folder, expected a dataset file")
-    fmt = detect_format(path)
+    try:
+        fmt = detect_format(path)
+    except OSError as exc:
+        raise InputError(f"cannot read {path}: {os_reason(exc)}") from exc
+    if fmt == "binary":
+        raise InputError(f"{path}: not a dataset (an .npz must be a zip archive; .txt and .csv "
+                         "are text)")
     try:
         if fmt == ".npz":
             ds = _read_npz(path)
@@ -314,7 +322,9 @@ def read(path: str | os.PathLike, *, min_samples: int = MIN_SAMPLES) -> Dataset:
             ds = _read_txt(path)
     except InputError:
         raise
-    except (ValueError, KeyError, OSError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
+    except OSError as exc:
+        raise InputError(f"cannot read {path}: {os_reason(exc)}") from exc
+    except (ValueError, KeyError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
         raise InputError(f"{path}: cannot read {fmt} dataset: {_first_line(exc)}") from exc
     sig, names = ds.signals, SIGNALS
     if ds.has_desired:
@@ -332,7 +342,11 @@ def read(path: str | os.PathLike, *, min_samples: int = MIN_SAMPLES) -> Dataset:
 
 
 def _first_line(exc: Exception) -> str:
-    return str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    """The reason in the library's message, without its advice on its own API."""
+    text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    for cut in ("; use `usecols`", ", use `usecols`", " use `usecols`"):
+        text = text.split(cut)[0]
+    return text
 
 
 def _read_txt(path: Path) -> Dataset:

@@ -481,10 +481,13 @@ def verdicts(f: Fit, zero_columns: Sequence[str] = (), extra: Sequence[str] = ()
         out.append("g is undefined (m1 + m2 = 0): the data does not determine gravity")
     else:
         off = abs(g - G_NOMINAL)
-        if off > 0.02 * G_NOMINAL:
-            sig = (f"{off / ge:.1f} standard errors" if math.isfinite(ge) and ge > 0
-                   else "standard error unknown")
+        known = math.isfinite(ge) and ge > 0
+        if off > 0.02 * G_NOMINAL and (not known or off > 3 * ge):
+            sig = f"{off / ge:.1f} standard errors" if known else "standard error unknown"
             out.append(f"g = {g:.4g} m/s^2 is far from {G_NOMINAL} (off by {off:.3g}, {sig})")
+        elif off > 0.02 * G_NOMINAL:
+            out.append(f"g = {g:.4g} +- {ge:.2g} m/s^2: {off / ge:.1f} standard errors from "
+                       f"{G_NOMINAL}, consistent with it but poorly determined by this data")
     dissipative = {p for t in _blocks(f.terms) if t.dissipative for p in t.params}
     for name, v, e in zip(f.names, f.theta, f.stderr, strict=True):
         if name in dissipative and v < 0 and math.isfinite(e) and v + 3 * e < 0:

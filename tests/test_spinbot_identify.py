@@ -14,7 +14,9 @@ def test_course_dataset_theta(course_data):
     assert f.g == pytest.approx(9.5739573, abs=1e-6)
     np.testing.assert_allclose(f.rmse, [0.23, 12.4, 5.9], rtol=0.05)
     assert any("negative" in v for v in f.verdicts)
-    assert any("far from 9.81" in v for v in f.verdicts)
+    # g = 9.574 +- 3.6: 0.1 standard errors from 9.81, so not "far": poorly determined
+    assert any("poorly determined" in v for v in f.verdicts)
+    assert not any("far from" in v for v in f.verdicts)
 
 
 def test_course_dataset_rotor_term_supported(course_data):

@@ -25,6 +25,7 @@ from robokit.errors import InputError
 from robokit.runfolder import run_folder
 
 PROG = "thrower"
+EXIT_NOT_CONVERGED = 3  # done, but every trial diverged (docs/errors.md)
 
 
 def _ints(text: str) -> list[int]:
@@ -184,6 +185,9 @@ def _cmd_rollout(a) -> int:
     task = ThrowTask(_task_config(a))
     theta, _ = _theta(a, task)
     r = task.rollout(theta[None])
+    if r.unstable[0]:
+        raise InputError("the simulation of this throw is unstable (MuJoCo's warnings or a "
+                         "runaway state): it has no reward; use smaller DMP weights")
     res = {"theta": theta.tolist(), "reward": float(r.reward[0]),
            "distance_to_target": float(r.distance[0]), "ball_final": r.ball_final[0].tolist(),
            "ball_at_release": r.ball_pos[0, task.config.release_step].tolist(),
@@ -210,6 +214,10 @@ def _cmd_train(a) -> int:
     print(f"{cfg.name}: final mean return {_g(s['final_mean_return'])}, best "
           f"{_g(s['best_return'])}, diverged {s['diverged_trials']}/{cfg.trials}, "
           f"{s['seconds']:.1f} s -> {a.out}")
+    if s["diverged_trials"] == cfg.trials:
+        print(f"{PROG} train: warning: every trial diverged; the run folder records how, and "
+              "holds no best throw (try a smaller --alpha or --sigma0)", file=sys.stderr)
+        return EXIT_NOT_CONVERGED
     return 0
 
 

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from robokit.atomic import atomic_path, write_json
+from robokit.atomic import atomic_path, os_reason, write_json
 from robokit.config import option
 from robokit.errors import InputError
 from robokit.plotting import save, subplots
@@ -288,9 +288,17 @@ def load_theta(path: Path, n_weights: int = 10) -> np.ndarray:
     if not path.is_file():
         raise InputError(f"{path}: no such file (a best_theta.json, or a run folder with one)")
     try:
-        theta = np.asarray(json.loads(path.read_text(encoding="utf-8"))["theta"], dtype=float)
+        raw = json.loads(path.read_text(encoding="utf-8"))["theta"]
+    except OSError as exc:
+        raise InputError(f"cannot read {path}: {os_reason(exc)}") from None
     except (KeyError, ValueError, TypeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not a theta file ({type(exc).__name__}: {exc})") from None
+        raise InputError(f"{path}: not a theta file ({type(exc).__name__})") from None
+    if raw is None:
+        raise InputError(f"{path}: holds no best throw (every trial of that run diverged)")
+    try:
+        theta = np.asarray(raw, dtype=float)
+    except (ValueError, TypeError):
+        raise InputError(f"{path}: theta must be {n_weights} finite numbers") from None
     if theta.shape != (n_weights,) or not np.all(np.isfinite(theta)):
         raise InputError(f"{path}: theta must be {n_weights} finite numbers, got shape "
                          f"{theta.shape}")
