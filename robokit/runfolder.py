@@ -74,16 +74,8 @@ def run_folder(out: str | os.PathLike, *, configs: dict[str, Any] | None = None,
     except OSError as exc:
         raise InputError(f"cannot create {parent}: {os_reason(exc)}") from exc
     lock_path = parent / f".{out.name}.lock"
-    try:
-        lock = open(lock_path, "w")  # noqa: SIM115 - held for the whole run
-    except OSError as exc:
-        raise InputError(f"cannot write in {parent}: {os_reason(exc)}") from exc
-    try:
-        try:
-            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise InputError(f"{out}: another run is writing this folder now (lock "
-                             f"{lock_path.name}); wait for it or choose another --out") from None
+    with exclusive_lock(lock_path, f"{out}: another run is writing this folder now (lock "
+                        f"{lock_path.name}); wait for it or choose another --out"):
         try:
             tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=parent))
             os.chmod(tmp, 0o777 & ~umask())
@@ -106,10 +98,27 @@ def run_folder(out: str | os.PathLike, *, configs: dict[str, Any] | None = None,
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise
+
+
+@contextlib.contextmanager
+def exclusive_lock(path: Path, busy: str, *, remove: bool = True) -> Iterator[None]:
+    """Hold an exclusive lock file for the block; a second holder gets InputError(busy) at once.
+    ``remove``: delete the lock file afterwards."""
+    try:
+        fh = open(path, "w")  # noqa: SIM115 - held for the whole block
+    except OSError as exc:
+        raise InputError(f"cannot write in {path.parent}: {os_reason(exc)}") from exc
+    try:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise InputError(busy) from None
+        yield
     finally:
-        with contextlib.suppress(OSError):
-            lock_path.unlink()
-        lock.close()
+        if remove:
+            with contextlib.suppress(OSError):
+                path.unlink()
+        fh.close()
 
 
 def _swap(tmp: Path, out: Path) -> None:

@@ -208,9 +208,11 @@ def check_feasible(config: GenerateConfig, model: mujoco.MjModel, params) -> Non
     """InputError before any work when the configuration cannot work: memory it cannot have,
     an excitation above the controller's Nyquist frequency, torques MuJoCo refuses, or a
     digital loop that cannot be stable."""
+    from robokit import memory
+
     need = memory_estimate(config)
-    avail = _available_memory()
-    if avail is not None and need > avail:
+    avail = memory.available_bytes()
+    if need > avail:
         raise InputError(
             f"{config.samples} samples per trajectory need about {need / 2**30:.3g} GiB at once "
             f"(one trajectory is simulated whole), more than the {avail / 2**30:.3g} GiB "
@@ -230,18 +232,6 @@ def check_feasible(config: GenerateConfig, model: mujoco.MjModel, params) -> Non
             f"the weight to carry, (m1 + m2) g = {gc:.3g} N, exceeds the largest force MuJoCo "
             f"applies ({MJ_MAXVAL:g} N); lower --gravity, --m1 or --m2")
     check_stable(model, params)
-
-
-def _available_memory() -> int | None:
-    """MemAvailable of /proc/meminfo [bytes], or None where there is none."""
-    try:
-        with open("/proc/meminfo", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    return None
 
 
 def generate_dataset(config: GenerateConfig) -> Dataset:

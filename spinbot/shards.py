@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import fcntl
 import hashlib
 import json
 import math
@@ -240,26 +239,13 @@ def _local_map(fn, items, progress: bool = False):
     return [fn(x) for x in items]
 
 
-@contextlib.contextmanager
-def _lock(out: Path) -> Iterator[None]:
-    path = out / ".lock"
-    try:
-        fh = open(path, "w")  # noqa: SIM115 - held for the whole generation
-    except OSError as exc:
-        from robokit.atomic import describe_os_error
+def _lock(out: Path):
+    """The folder's lock (a hidden file inside it): one generation at a time."""
+    from robokit.runfolder import exclusive_lock
 
-        raise InputError(f"cannot write in {out}: {describe_os_error(exc)}") from exc
-    try:
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise InputError(f"{out}: another generation is writing this folder now; wait for "
-                             "it to finish") from None
-        yield
-    finally:
-        with contextlib.suppress(OSError):
-            path.unlink()
-        fh.close()
+    out.mkdir(parents=True, exist_ok=True)
+    return exclusive_lock(out / ".lock", f"{out}: another generation is writing this folder "
+                          "now; wait for it to finish")
 
 
 def read_manifest(out: str | os.PathLike) -> dict:

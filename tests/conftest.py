@@ -39,3 +39,20 @@ def ray_session():
 
     with cluster.session(num_cpus=2) as s:
         yield s
+
+
+@pytest.fixture
+def in_process(capsys):
+    """``in_process(module, *args)``: run a command's ``main`` in this process; returns
+    (status, stdout, stderr)."""
+    import importlib
+
+    def run(module: str, *args):
+        main = importlib.import_module(f"{module}.cli").main
+        try:
+            rc = main([str(a) for a in args])
+        except SystemExit as exc:  # argparse
+            rc = exc.code
+        out = capsys.readouterr()
+        return rc, out.out, out.err
+    return run

@@ -12,16 +12,9 @@ from robokit import memory
 
 
 @pytest.fixture
-def gridworld(capsys):
+def gridworld(in_process):
     """Run ``gridworld ARGS`` in this process; returns (status, stdout, stderr)."""
-    def run(*args):
-        try:
-            rc = cli.main([str(a) for a in args])
-        except SystemExit as exc:  # argparse
-            rc = exc.code
-        out = capsys.readouterr()
-        return rc, out.out, out.err
-    return run
+    return lambda *args: in_process("gridworld", *args)
 
 
 @pytest.fixture

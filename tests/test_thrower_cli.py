@@ -18,16 +18,9 @@ SMALL = ["--trials", "2", "--iterations", "3", "--episodes", "5"]
 
 
 @pytest.fixture
-def thrower(capsys):
+def thrower(in_process):
     """Run ``thrower ARGS`` in this process; returns (status, stdout, stderr)."""
-    def run(*args):
-        try:
-            rc = cli.main([str(a) for a in args])
-        except SystemExit as exc:  # argparse
-            rc = exc.code
-        out = capsys.readouterr()
-        return rc, out.out, out.err
-    return run
+    return lambda *args: in_process("thrower", *args)
 
 
 def defaults(command: str) -> dict:
