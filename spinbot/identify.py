@@ -128,6 +128,9 @@ def parse_terms(model: str | Sequence[str]) -> tuple[str, ...]:
             f"unknown model {model!r}; use one of {', '.join(MODELS)} or a comma list of "
             f"{', '.join(TERMS)}"
         )
+    twice = sorted({p for p in parts if parts.count(p) > 1})
+    if twice:
+        raise InputError(f"model {model!r} names {', '.join(twice)} twice; name each term once")
     return tuple(t for t in TERMS if t in parts)
 
 

@@ -1,9 +1,10 @@
 import numpy as np
 import pytest
 
+from robokit.errors import InputError
 from spinbot import dataset, identify
+from spinbot.generation import GenerateConfig, generate_dataset
 from spinbot.model import build_model, read_params
-from spinbot.simulate import GenerateConfig, generate_dataset
 
 
 def test_course_dataset_theta(course_data):
@@ -248,3 +249,8 @@ def test_iv_needs_the_reference():
         identify.fit_iv(dataclasses.replace(ds, q_des=None, qd_des=None))
     with pytest.raises(identify.InputError, match="iterations"):
         identify.fit_iv(ds, iterations=0)
+
+
+def test_a_term_named_twice_is_refused():
+    with pytest.raises(InputError, match="viscous twice"):
+        identify.parse_terms("viscous,viscous")
