@@ -124,3 +124,41 @@ def test_ray_tasks_get_one_thread_and_the_same_task(task):
     tc = ThrowConfig(measure="closest")
     t = experiments._worker_task(tc)
     assert t.config == tc and experiments._worker_task(tc) is t
+
+
+def test_a_failed_trial_keeps_the_finished_configurations(tmp_path, monkeypatch):
+    """A trial that still fails after Ray's retries: the sweep names it, and the configurations
+    whose trials all finished are computed, summarized and written all the same."""
+    import contextlib
+
+    from robokit import cluster
+    from thrower import experiments
+    from thrower.search import SearchConfig
+
+    configs = {"a": SearchConfig(trials=2, iterations=2, episodes=3, label="a"),
+               "b": SearchConfig(trials=2, iterations=2, episodes=3, seed=1, label="b")}
+
+    def fake_map(fn, items, **kw):  # run each unit here; the last one "fails"
+        results = [fn(u) for u in items[:-1]] + [None]
+        raise cluster.TaskFailed("configuration 'b' trial 1 failed after 3 retries",
+                                 [(len(items) - 1, "configuration 'b' trial 1", "boom")], results)
+
+    monkeypatch.setattr(cluster, "session", lambda *a, **k: contextlib.nullcontext())
+    monkeypatch.setattr(cluster, "map_ordered", fake_map)
+    with pytest.raises(experiments.SweepFailed) as info:
+        experiments.run_configs(configs, ThrowConfig(physics="fast"), ray=True)
+    assert list(info.value.results) == ["a"] and info.value.failed == ["configuration 'b' trial 1"]
+    local = experiments.run_configs({"a": configs["a"]}, ThrowConfig(physics="fast"), ray=False)
+    assert np.array_equal(info.value.results["a"]["mean_return"], local["a"]["mean_return"],
+                          equal_nan=True)
+
+    monkeypatch.setattr(experiments, "homework_configs", lambda sweep=None: configs)
+    monkeypatch.setattr(experiments, "backend",
+                        lambda *a, **k: contextlib.nullcontext(None))
+    with pytest.raises(experiments.SweepFailed) as info:
+        experiments.homework(tmp_path, ThrowConfig(physics="fast"), parts=("homework",),
+                             ray=True)
+    doc = json.loads((tmp_path / "summary.json").read_text())
+    assert list(doc["configurations"]) == ["a"]
+    assert doc["failed"]["trials"] == ["configuration 'b' trial 1"]
+    assert (tmp_path / "curves.npz").is_file() and info.value.doc is not None

@@ -240,11 +240,18 @@ def _sweep(a, parts: Sequence[str]) -> int:
     from thrower import experiments
 
     sweep, task = from_args(experiments.SweepConfig, a), _task_config(a)
+    failure = None
     with run_folder(a.out, configs={"sweep": sweep, "task": task,
                                     "parts": {"parts": list(parts)}}, command=a.command_line) as tmp:
-        doc = experiments.homework(tmp, task, sweep, parts=parts, ray=a.ray,
-                                   progress=_progress(a))
+        try:
+            doc = experiments.homework(tmp, task, sweep, parts=parts, ray=a.ray,
+                                       progress=_progress(a))
+        except experiments.SweepFailed as exc:  # the finished configurations are in the folder
+            failure, doc = exc, exc.doc
     _print_sweep(doc, a.out)
+    if failure is not None:
+        raise InputError(f"{failure} (the configurations that finished are in {a.out}; "
+                         "summary.json lists the failed trials)")
     return 0
 
 

@@ -120,15 +120,34 @@ def run_configs(configs: Mapping[str, SearchConfig], task: ThrowTask | ThrowConf
     task_config = task.config if isinstance(task, ThrowTask) else (task or ThrowConfig())
     task_config = dataclasses.replace(task_config, threads=1)  # one CPU per task
     units = [(key, cfg, t) for key, cfg in configs.items() for t in range(cfg.trials)]
+    failed = None
     with cluster.session(None if ray is True else ray):
-        parts = cluster.map_ordered(_ray_trial, [(cfg, t, task_config) for _, cfg, t in units],
-                                    num_cpus=1, desc="trials", progress=progress,
-                                    name=lambda u: f"configuration {u[0].name!r} trial {u[1]}")
+        try:
+            parts = cluster.map_ordered(
+                _ray_trial, [(cfg, t, task_config) for _, cfg, t in units], num_cpus=1,
+                desc="trials", progress=progress,
+                name=lambda u: f"configuration {u[0].name!r} trial {u[1]}")
+        except cluster.TaskFailed as exc:
+            failed, parts = exc, exc.results
     out = {}
     for key, cfg in configs.items():
-        out[key] = merge_trials(cfg, [p for (k, _, _), p in zip(units, parts, strict=True)
-                                      if k == key])
+        mine = [p for (k, _, _), p in zip(units, parts, strict=True) if k == key]
+        if all(p is not None for p in mine):  # a configuration is kept when all its trials are
+            out[key] = merge_trials(cfg, mine)
+    if failed is not None:
+        raise SweepFailed(str(failed), out, [name for _, name, _ in failed.failed])
     return out
+
+
+class SweepFailed(InputError):
+    """Trials of a sweep failed on Ray after every retry. ``results``: the configurations whose
+    trials all finished (kept); ``failed``: the failed configuration and trial names."""
+
+    def __init__(self, message: str, results: dict[str, dict], failed: list[str]):
+        super().__init__(message)
+        self.results = results
+        self.failed = failed
+        self.doc: dict | None = None  # the summary written for what finished (homework)
 
 
 def _warm(_: int, task_config: ThrowConfig | None = None) -> None:
@@ -364,13 +383,19 @@ def homework(out: Path, task: ThrowTask | ThrowConfig | None = None,
     groups = {"homework": homework_configs(sweep), "compare": compare_configs(sweep)}
     timing: dict[str, Any] = {}
     results: dict[str, dict] = {}
+    failure: SweepFailed | None = None
     with backend(ray, task) as startup:
         if startup is not None:
             timing["ray_startup"] = startup
         for part in ("homework", "compare"):
             if part in parts:
                 t0 = time.perf_counter()
-                results.update(run_configs(groups[part], task, ray=ray, progress=progress))
+                try:
+                    results.update(run_configs(groups[part], task, ray=ray, progress=progress))
+                except SweepFailed as exc:  # keep what finished; the rest is named below
+                    results.update(exc.results)
+                    failure = exc if failure is None else SweepFailed(
+                        f"{failure}; {exc}", results, failure.failed + exc.failed)
                 timing[f"{part}_sweep"] = time.perf_counter() - t0
                 timing[f"rollouts_{part}"] = int(sum(c.trials * c.iterations * c.episodes
                                                      for c in groups[part].values()))
@@ -391,12 +416,20 @@ def homework(out: Path, task: ThrowTask | ThrowConfig | None = None,
         "best": best_of(summary),
         "figures": figures,
     }
+    if failure is not None:
+        doc["failed"] = {"trials": failure.failed, "why": str(failure),
+                         "note": "configurations with a failed trial are left out; the others "
+                                 "are complete"}
     write_json(out / "summary.json", doc)
     write_json(out / "best_theta.json", {"theta": doc["best"]["theta"],
                                           "return": doc["best"]["return"],
                                           "configuration": doc["best"]["configuration"],
                                           **({"why": doc["best"]["why"]} if "why" in doc["best"]
                                              else {})})
+    if failure is not None:
+        failure.results = results
+        failure.doc = doc
+        raise failure
     return doc
 
 
