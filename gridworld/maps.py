@@ -114,6 +114,8 @@ def load_map(path: str | os.PathLike | None) -> np.ndarray:
     from robokit import memory
 
     path = Path(path)
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder, not a map file")
     if not path.is_file():
         raise InputError(f"{path}: no such map file")
     # parsing holds the text, its cells and the (rows, cols) grid: about 10 bytes per byte

@@ -188,6 +188,9 @@ class ModelOverrides:
             v = getattr(self, name)
             if v is not None and not all(math.isfinite(x) and x >= 0 for x in v):
                 raise InputError(f"{name} must be finite and >= 0 per joint, got {list(v)}")
+        if self.kp is not None and not all(x > 0 for x in self.kp):
+            raise InputError(f"kp must be > 0 per joint (without position feedback a joint "
+                             f"drifts off its trajectory), got {list(self.kp)}")
         if self.q3_range is not None:
             lo, hi = self.q3_range
             if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
