@@ -28,6 +28,7 @@ from pathlib import Path
 
 from robokit.config import floats  # noqa: F401  (re-exported for the CLIs)
 from robokit.errors import RobokitError
+from robokit.mujoco_warnings import quiet_mujoco
 
 #: a number or a comma-separated list of numbers, possibly negative ("-1,0,2e3"): a value, not
 #: an option, so ``--theta -1,0,0`` works
@@ -70,39 +71,6 @@ class Parser(argparse.ArgumentParser):
 
 def _on_sigterm(signum, frame):
     raise Terminated()
-
-
-def _mujoco_warning(message) -> None:
-    """MuJoCo's warnings (unstable simulation, ...) go nowhere: the code detects instability
-    from the warning counters, and the default handler would print and append to a
-    MUJOCO_LOG.TXT in the current folder."""
-    if os.environ.get("ROBOKIT_DEBUG"):
-        print(f"mujoco: {message}", file=sys.stderr)
-
-
-def quiet_mujoco() -> None:
-    """Route MuJoCo's warnings away from the terminal and the current folder."""
-    import mujoco
-
-    mujoco.set_mju_user_warning(_mujoco_warning)
-
-
-@contextlib.contextmanager
-def mujoco_warnings_counted():
-    """For library code whose simulations may go unstable (and which detects that from MuJoCo's
-    warning counters): inside the block, MuJoCo's warnings print nothing and write no
-    MUJOCO_LOG.TXT into the current folder. A handler already installed (by the CLI, or by
-    the user) is kept."""
-    import mujoco
-
-    if mujoco.get_mju_user_warning() is not None:
-        yield
-        return
-    mujoco.set_mju_user_warning(_mujoco_warning)
-    try:
-        yield
-    finally:
-        mujoco.set_mju_user_warning(None)
 
 
 def _one_line(text: str, limit: int = 400) -> str:

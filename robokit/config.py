@@ -79,11 +79,9 @@ def _parser_for(name: str, tp: Any, meta: dict) -> Callable[[str], Any] | None:
         n = meta["n"]
         return lambda s: tuple(floats(s, n, name))
     base = _strip_optional(tp)
-    if base in (int, float, str):
-        if base is int:
-            return _int(name)
-        if base is float:
-            return _float(name)
+    if base in (int, float):
+        return _number(base, name)
+    if base is str:
         return str
     origin = typing.get_origin(base)
     if origin is tuple:
@@ -94,21 +92,15 @@ def _parser_for(name: str, tp: Any, meta: dict) -> Callable[[str], Any] | None:
     return None
 
 
-def _int(name: str) -> Callable[[str], int]:
-    def parse(s: str) -> int:
-        try:
-            return int(s)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name}: expected an integer, got {s!r}") from None
-    return parse
+def _number(kind: type, name: str) -> Callable[[str], Any]:
+    """int or float from text, with a one-line argparse error naming the option."""
+    what = "an integer" if kind is int else "a number"
 
-
-def _float(name: str) -> Callable[[str], float]:
-    def parse(s: str) -> float:
+    def parse(s: str):
         try:
-            return float(s)
+            return kind(s)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name}: expected a number, got {s!r}") from None
+            raise argparse.ArgumentTypeError(f"{name}: expected {what}, got {s!r}") from None
     return parse
 
 

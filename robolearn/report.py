@@ -278,18 +278,9 @@ def spinbot(res: Results) -> list[Block]:
 
 
 def _synthetic_truth(res: Results) -> dict | None:
-    f = res.path("spinbot/synthetic.npz")
-    if not f.is_file():
-        return None
-    try:
-        import numpy as np
-
-        with np.load(f, allow_pickle=False) as d:
-            meta = json.loads(str(d["meta"]))
-        return meta.get("params")
-    except Exception as exc:  # noqa: BLE001 - a report part, never a failure
-        res.problems.append(f"spinbot/synthetic.npz: metadata unreadable ({exc})")
-        return None
+    """The model parameters the synthetic dataset was simulated with (its metadata)."""
+    meta = _synthetic_meta(res)
+    return meta.get("params") if meta is not None else None
 
 
 def _spinbot_synthetic(res: Results) -> list[Block]:

@@ -27,6 +27,7 @@ import numpy as np
 from mujoco import batch as mjbatch
 
 from robokit.errors import InputError
+from robokit.mujoco_warnings import mujoco_warnings_counted
 from spinbot.controller import PDController
 from spinbot.model import JOINTS, read_params
 
@@ -131,11 +132,12 @@ class Simulator:
                 return q_des[lo:hi], qd_des[lo:hi]
         out = self.buffers(b, n) if out is None else out
         parts = list(self._parts(b))
-        if len(parts) == 1:
-            errors = [self._run_group(*parts[0], desired, out)]
-        else:
-            with ThreadPoolExecutor(len(parts)) as pool:
-                errors = list(pool.map(lambda p: self._run_group(*p, desired, out), parts))
+        with mujoco_warnings_counted():  # instability is detected below, not printed
+            if len(parts) == 1:
+                errors = [self._run_group(*parts[0], desired, out)]
+            else:
+                with ThreadPoolExecutor(len(parts)) as pool:
+                    errors = list(pool.map(lambda p: self._run_group(*p, desired, out), parts))
         failed = [e for e in errors if e is not None]
         if failed:
             raise min(failed, key=lambda e: (e.sample, e.row))
@@ -189,12 +191,6 @@ class Simulator:
         qd[...] = lx[..., 3:]
         out["qdd"][lo : lo + b] = self._joint_accelerations(q, qd, lacc)
         return None
-
-    @staticmethod
-    def split(log: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """q, qd, qdd, u of a run's log. :meth:`run` already returns them so; kept for callers
-        of the earlier two-step API (``split(run(...))``)."""
-        return {k: log[k] for k in ("q", "qd", "qdd", "u")}
 
     def _joint_accelerations(self, q, qd, acc):
         """Joint accelerations (B, n, 3) from the world acceleration of E (B, n, 3), exact for

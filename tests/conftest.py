@@ -34,7 +34,6 @@ def course_data() -> Path:
 @pytest.fixture(scope="session")
 def ray_session():
     """One local Ray (2 CPUs) for the whole test session, shared by every test file."""
-    pytest.importorskip("ray")
     from robokit import cluster
 
     with cluster.session(num_cpus=2) as s:

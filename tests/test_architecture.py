@@ -98,6 +98,10 @@ def test_a_notebook_keeps_its_matplotlib_backend():
     assert r.stdout.strip() == "svg" and r.stderr == ""
 
 
+#: paths of the course's shared folder beside a checkout, which users and their CI lack
+OUTSIDE = ("../" + "shared", "/" + "shared/data")
+
+
 def test_nothing_refers_outside_the_repository():
     bad = []
     for path in ROOT.rglob("*"):
@@ -110,9 +114,8 @@ def test_nothing_refers_outside_the_repository():
                 text = path.read_text()
             except UnicodeDecodeError:
                 continue
-            if "../shared" in text or "/shared/data" in text:
+            if any(n in text for n in OUTSIDE):
                 bad.append(str(path.relative_to(ROOT)))
-    bad = [b for b in bad if b != "tests/test_architecture.py"]
     assert bad == [], f"files that refer outside the repository: {bad}"
 
 

@@ -10,8 +10,6 @@ import pytest
 from robokit import cluster
 from robokit.errors import InputError
 
-pytest.importorskip("ray")
-
 
 def test_session_reuses_a_running_one(ray_session):
     assert ray_session.cpus >= 2 and ray_session.nodes >= 1 and ray_session.address

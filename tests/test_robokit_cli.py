@@ -156,7 +156,7 @@ def test_library_simulations_leave_no_mujoco_log(tmp_path):
     """Library code (no CLI) that may go unstable counts MuJoCo's warnings quietly."""
     code = textwrap.dedent("""
         import mujoco
-        from robokit.cli import mujoco_warnings_counted
+        from robokit.mujoco_warnings import mujoco_warnings_counted
 
         XML = '<mujoco><worldbody><body><freejoint/><geom size="1"/></body></worldbody></mujoco>'
         m = mujoco.MjModel.from_xml_string(XML)

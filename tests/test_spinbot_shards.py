@@ -3,6 +3,10 @@
 import json
 
 import numpy as np
+import pandas as pd
+import polars as pl
+import pyarrow as pa
+import pyarrow.parquet as pq
 import pytest
 
 from robokit.errors import InputError
@@ -10,9 +14,6 @@ from spinbot import identify, shards
 from spinbot.generation import GenerateConfig, generate_dataset
 from spinbot.identify import IdentifyConfig
 from spinbot.shards import ShardConfig
-
-pa = pytest.importorskip("pyarrow")
-pq = pytest.importorskip("pyarrow.parquet")
 
 GEN = GenerateConfig(samples=300, trajectories=5, seed=7, noise={"u": 0.2})
 SHARDS = ShardConfig(shards=3)
@@ -152,20 +153,9 @@ def test_refuses_a_folder_that_is_not_a_dataset_and_bad_plans(tmp_path):
 
 def test_pandas_and_polars_read_the_shards_folder(made):
     out, man = made
-    pd = pytest.importorskip("pandas")
     df = pd.read_parquet(out / "shards")
     assert len(df) == man["rows"] and set(df["trajectory"]) == set(range(5))
-    pl = pytest.importorskip("polars")
     assert pl.read_parquet(str(out / "shards" / "*.parquet")).height == man["rows"]
-
-
-@pytest.fixture(scope="module")
-def ray_session():
-    pytest.importorskip("ray")
-    from robokit import cluster
-
-    with cluster.session(num_cpus=2) as s:  # reuses the test session's Ray when one runs
-        yield s
 
 
 def _on_ray(fn, tasks):

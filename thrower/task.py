@@ -22,9 +22,9 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
-from robokit.cli import mujoco_warnings_counted
 from robokit.config import option
 from robokit.errors import InputError
+from robokit.mujoco_warnings import mujoco_warnings_counted
 from robokit.paths import model_path
 from thrower.dmp import COURSE, DMP
 
