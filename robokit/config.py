@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import numbers
 import types
 import typing
 from collections.abc import Callable, Iterable
@@ -47,6 +48,16 @@ def option(default: Any = _MISSING, *, factory: Callable[[], Any] | None = None,
     if factory is not None:
         return dataclasses.field(default_factory=factory, metadata=meta)
     return dataclasses.field(default=default, metadata=meta)
+
+
+def is_int(x: Any) -> bool:
+    """An integer (Python or numpy), not a bool: for validating config fields."""
+    return isinstance(x, numbers.Integral) and not isinstance(x, bool)
+
+
+def is_real(x: Any) -> bool:
+    """A real number (Python or numpy), not a bool: for validating config fields."""
+    return isinstance(x, numbers.Real) and not isinstance(x, bool)
 
 
 def floats(text: str, n: int | None = None, name: str = "value") -> list[float]:

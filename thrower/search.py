@@ -22,7 +22,6 @@ gives in the full sweep, and :func:`merge_trials` assembles the pieces.
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from typing import Protocol
@@ -30,7 +29,7 @@ from typing import Protocol
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from robokit.config import option
+from robokit.config import is_int, is_real, option
 from robokit.errors import InputError
 
 METHODS = ("pg", "natural", "reps", "cmaes")
@@ -114,14 +113,6 @@ def reps_update(theta: np.ndarray, returns: np.ndarray, mu_old: np.ndarray, epsi
 STEP_LIMIT = 1e6
 
 
-def _is_int(x) -> bool:
-    return isinstance(x, numbers.Integral) and not isinstance(x, bool)
-
-
-def _is_real(x) -> bool:
-    return isinstance(x, numbers.Real) and not isinstance(x, bool)
-
-
 def _optional_float(text: str) -> float | None:
     if text.strip().lower() in ("none", ""):
         return None
@@ -174,11 +165,11 @@ class SearchConfig:
             v = getattr(self, name)
             if v is None and name == "alpha_sigma":
                 continue
-            if not (_is_real(v) and math.isfinite(v) and 0 < v <= STEP_LIMIT):
+            if not (is_real(v) and math.isfinite(v) and 0 < v <= STEP_LIMIT):
                 raise InputError(f"{name} must be a number in (0, {STEP_LIMIT:g}], got {v!r}"
                                  + (f": above {STEP_LIMIT:g} the search diverges at once" if
-                                    _is_real(v) and v > STEP_LIMIT else ""))
-        if not (_is_real(self.sigma_min) and math.isfinite(self.sigma_min) and self.sigma_min > 0):
+                                    is_real(v) and v > STEP_LIMIT else ""))
+        if not (is_real(self.sigma_min) and math.isfinite(self.sigma_min) and self.sigma_min > 0):
             raise InputError(f"sigma_min must be > 0, got {self.sigma_min!r}")
         if self.sigma_min > self.sigma0:
             raise InputError(f"sigma_min ({self.sigma_min:g}) must be <= sigma0 "
@@ -186,11 +177,11 @@ class SearchConfig:
                              "which starts at sigma0")
         for name in ("episodes", "iterations", "trials"):
             v = getattr(self, name)
-            if not (_is_int(v) and v >= 1):
+            if not (is_int(v) and v >= 1):
                 raise InputError(f"{name} must be an integer >= 1, got {v!r}")
-        if not (_is_int(self.seed) and self.seed >= 0):
+        if not (is_int(self.seed) and self.seed >= 0):
             raise InputError(f"seed must be an integer >= 0, got {self.seed!r}")
-        if not (_is_real(self.epsilon) and math.isfinite(self.epsilon) and self.epsilon > 0):
+        if not (is_real(self.epsilon) and math.isfinite(self.epsilon) and self.epsilon > 0):
             raise InputError(f"epsilon must be > 0, got {self.epsilon!r}")
         if self.method == "cmaes" and self.episodes < 2:
             raise InputError("cmaes needs at least 2 episodes per iteration")

@@ -15,14 +15,13 @@ from __future__ import annotations
 
 import copy
 import math
-import numbers
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
-from robokit.config import option
+from robokit.config import is_int, is_real, option
 from robokit.errors import InputError
 from robokit.mujoco_warnings import mujoco_warnings_counted
 from robokit.paths import model_path
@@ -40,14 +39,6 @@ REWARD_EFFORT_WEIGHT = 1e-4
 PHYSICS = ("accurate", "fast")
 FAST_SUBSTEPS = 3
 """Substeps of ``physics='fast'``: one simulation at 0.01/3 s, the physics before issue 9."""
-
-
-def _is_int(x) -> bool:
-    return isinstance(x, numbers.Integral) and not isinstance(x, bool)
-
-
-def _is_real(x) -> bool:
-    return isinstance(x, numbers.Real) and not isinstance(x, bool)
 
 
 @dataclass(frozen=True)
@@ -89,7 +80,7 @@ class ThrowConfig:
         def real(name, v, lo_text, ok):
             if v is None:
                 return
-            if not _is_real(v) or not math.isfinite(v) or not ok(v):
+            if not is_real(v) or not math.isfinite(v) or not ok(v):
                 raise InputError(f"{name} must be {lo_text}, got {v!r}")
 
         real("kp", self.kp, "a number > 0 [N m/rad]", lambda v: v > 0)
@@ -101,25 +92,25 @@ class ThrowConfig:
                              f"got {self.gravity_compensation!r}")
         if not isinstance(self.dmp, DMP):
             raise InputError(f"dmp must be a thrower.DMP, got {type(self.dmp).__name__}")
-        if not _is_int(self.release_step) or not 0 < self.release_step < self.dmp.steps:
+        if not is_int(self.release_step) or not 0 < self.release_step < self.dmp.steps:
             raise InputError(f"release_step must be an integer in 1..{self.dmp.steps - 1}, "
                              f"got {self.release_step!r}")
         if self.target is not None:
             t = self.target
             if (isinstance(t, (str, bytes)) or not hasattr(t, "__len__") or len(t) != 2
-                    or not all(_is_real(v) and math.isfinite(v) for v in t)):
+                    or not all(is_real(v) and math.isfinite(v) for v in t)):
                 raise InputError(f"target must be two finite numbers (x, z) [m], got {t!r}")
             object.__setattr__(self, "target", (float(t[0]), float(t[1])))
         if self.physics not in PHYSICS:
             raise InputError(f"unknown physics {self.physics!r}; use {', '.join(PHYSICS)}")
         if self.measure not in TARGET_MEASURES:
             raise InputError(f"unknown measure {self.measure!r}; use {', '.join(TARGET_MEASURES)}")
-        if self.substeps is not None and (not _is_int(self.substeps) or self.substeps < 1):
+        if self.substeps is not None and (not is_int(self.substeps) or self.substeps < 1):
             raise InputError(f"substeps must be an integer >= 1 or None (the model's timestep), "
                              f"got {self.substeps!r}")
         if self.physics == "accurate" and self.substeps is not None and self.substeps < 3:
             raise InputError(_accurate_substeps_message(self.substeps))
-        if not _is_int(self.threads) or self.threads < 0:
+        if not is_int(self.threads) or self.threads < 0:
             raise InputError(f"threads must be an integer >= 0 (0: all CPUs), got {self.threads!r}")
 
 
