@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from robokit.config import option
+from robokit.config import is_real, option
 from robokit.errors import InputError
 from robokit.paths import model_path
 
@@ -177,11 +177,11 @@ class ModelOverrides:
             object.__setattr__(self, name, _opt_vec(n, name)(getattr(self, name)))
         for name, unit in (("m1", "kg"), ("m2", "kg"), ("rate", "Hz")):
             v = getattr(self, name)
-            if v is not None and not (_is_real(v) and math.isfinite(v) and v > 0):
+            if v is not None and not (is_real(v) and math.isfinite(v) and v > 0):
                 raise InputError(f"{name} must be a finite value > 0 {unit}, got {v!r}")
         for name, unit in (("g", "m/s^2"), ("rotor_inertia", "kg m^2")):
             v = getattr(self, name)
-            if v is not None and not (_is_real(v) and math.isfinite(v) and v >= 0):
+            if v is not None and not (is_real(v) and math.isfinite(v) and v >= 0):
                 label = "gravity" if name == "g" else name.replace("_", " ")
                 raise InputError(f"{label} must be a finite value >= 0 {unit}, got {v!r}")
         for name in ("damping", "friction", "kp", "kd"):
@@ -226,10 +226,6 @@ class ModelOverrides:
     def given(self) -> dict:
         """The overrides that are set (not None)."""
         return {k: v for k, v in dataclasses.asdict(self).items() if v is not None}
-
-
-def _is_real(v) -> bool:
-    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
 
 
 def apply_overrides(spec: mujoco.MjSpec, overrides: ModelOverrides | None = None,

@@ -15,9 +15,9 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
-from robokit.config import option
+from robokit.config import is_int, option
 from robokit.errors import InputError
-from thrower.task import ThrowTask, _is_int
+from thrower.task import ThrowTask
 
 
 @dataclass(frozen=True)
@@ -31,11 +31,11 @@ class BenchConfig:
     seed: int = option(0, help="seed of the random weights theta ~ N(0, 10^2)")
 
     def __post_init__(self):
-        if not _is_int(self.batch) or not 1 <= self.batch <= 1_000_000:
+        if not is_int(self.batch) or not 1 <= self.batch <= 1_000_000:
             raise InputError(f"batch must be an integer in 1..1000000 rollouts, got {self.batch!r}")
-        if not _is_int(self.repeats) or not 1 <= self.repeats <= 1000:
+        if not is_int(self.repeats) or not 1 <= self.repeats <= 1000:
             raise InputError(f"repeats must be an integer in 1..1000, got {self.repeats!r}")
-        if not _is_int(self.seed) or self.seed < 0:
+        if not is_int(self.seed) or self.seed < 0:
             raise InputError(f"seed must be an integer >= 0, got {self.seed!r}")
 
 
