@@ -22,17 +22,33 @@ Field metadata understood here:
 * ``flag``: the option's name if not ``--field-name``; ``cli=False``: not an option.
 * ``default_text``: what the help says the default is (e.g. "the model's value" for a
   ``None`` default, "no noise" for an empty dict).
+* Bounds, checked by :func:`check_fields` for the Python API and the command line alike:
+  ``integer`` (an int, numpy's included, never a bool), ``finite`` (a real number that is not
+  inf or NaN), ``low`` / ``high`` (inclusive limits; ``low_open`` / ``high_open`` make them
+  strict), ``nullable`` (``None`` is also accepted). Tuples (``n=``) are checked element-wise.
+
+    @dataclass(frozen=True)
+    class TrainConfig:
+        alpha: float = option(0.1, help="learning rate", unit="1", low=0, low_open=True)
+        iterations: int = option(100, help="updates", integer=True, low=1)
+
+        def __post_init__(self):
+            check_fields(self)      # every declared bound, with one message format
+            ...                     # then the checks that involve several fields
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import numbers
 import types
 import typing
 from collections.abc import Callable, Iterable
 from typing import Any
+
+from robokit.errors import InputError
 
 _MISSING = dataclasses.MISSING
 
@@ -40,11 +56,18 @@ _MISSING = dataclasses.MISSING
 def option(default: Any = _MISSING, *, factory: Callable[[], Any] | None = None, help: str,
            unit: str | None = None, choices: Iterable | None = None, n: int | None = None,
            parse: Callable[[str], Any] | None = None, metavar: str | None = None,
-           flag: str | None = None, cli: bool = True, default_text: str | None = None) -> Any:
-    """A dataclass field carrying its command-line description (see the module docstring)."""
+           flag: str | None = None, cli: bool = True, default_text: str | None = None,
+           integer: bool = False, finite: bool = False, low: float | None = None,
+           high: float | None = None, low_open: bool = False, high_open: bool = False,
+           nullable: bool = False) -> Any:
+    """A dataclass field carrying its command-line description and its bounds (see the module
+    docstring)."""
     meta = {"help": help, "unit": unit, "choices": tuple(choices) if choices is not None else None,
             "n": n, "parse": parse, "metavar": metavar, "flag": flag, "cli": cli,
-            "default_text": default_text}
+            "default_text": default_text,
+            "bounds": {"integer": integer, "finite": finite or low is not None or high is not None,
+                       "low": low, "high": high, "low_open": low_open, "high_open": high_open,
+                       "nullable": nullable}}
     if factory is not None:
         return dataclasses.field(default_factory=factory, metadata=meta)
     return dataclasses.field(default=default, metadata=meta)
@@ -58,6 +81,64 @@ def is_int(x: Any) -> bool:
 def is_real(x: Any) -> bool:
     """A real number (Python or numpy), not a bool: for validating config fields."""
     return isinstance(x, numbers.Real) and not isinstance(x, bool)
+
+
+def describe_bounds(b: dict) -> str:
+    """'an integer >= 1', 'a finite number in (0, 1]', ... from a field's bounds."""
+    what = "an integer" if b["integer"] else ("a finite number" if b["finite"] else "a number")
+    lo, hi = b["low"], b["high"]
+    if lo is not None and hi is not None:
+        text = (f"{what} in {'(' if b['low_open'] else '['}{lo:g}, {hi:g}"
+                f"{')' if b['high_open'] else ']'}")
+    elif lo is not None:
+        text = f"{what} {'>' if b['low_open'] else '>='} {lo:g}"
+    elif hi is not None:
+        text = f"{what} {'<' if b['high_open'] else '<='} {hi:g}"
+    else:
+        text = what
+    return text + (" (or none)" if b["nullable"] else "")
+
+
+def within(x: Any, b: dict) -> bool:
+    """Whether one value satisfies a field's bounds (see :func:`option`)."""
+    if x is None:
+        return b["nullable"]
+    if b["integer"] and not is_int(x):
+        return False
+    if not is_real(x):
+        return False
+    if b["finite"] and not math.isfinite(x):
+        return False
+    lo, hi = b["low"], b["high"]
+    if lo is not None and (x <= lo if b["low_open"] else x < lo):
+        return False
+    if hi is not None and (x >= hi if b["high_open"] else x > hi):
+        return False
+    return True
+
+
+def _has_bounds(b: dict | None) -> bool:
+    return bool(b) and (b["integer"] or b["finite"])
+
+
+def check_fields(cfg: Any) -> None:
+    """Raise :class:`InputError` for the first field of ``cfg`` outside its declared bounds.
+
+    The message names the option as the command line spells it, the valid values and the
+    value given: ``--samples must be an integer >= 1, got 0``."""
+    for f in dataclasses.fields(cfg):
+        b = f.metadata.get("bounds")
+        if not _has_bounds(b):
+            continue
+        x = getattr(cfg, f.name)
+        name = f.metadata.get("flag") or "--" + f.name.replace("_", "-")
+        if isinstance(x, tuple | list):
+            bad = [v for v in x if not within(v, b)]
+            if bad:
+                raise InputError(f"{name} must hold values that are each {describe_bounds(b)}, "
+                                 f"got {x!r}")
+        elif not within(x, b):
+            raise InputError(f"{name} must be {describe_bounds(b)}, got {x!r}")
 
 
 def floats(text: str, n: int | None = None, name: str = "value") -> list[float]:

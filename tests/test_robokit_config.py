@@ -1,11 +1,12 @@
 """robokit.config: options declared once on config fields, argparse built from them."""
 
+import dataclasses
 from dataclasses import dataclass
 
 import pytest
 
 from robokit.cli import Parser
-from robokit.config import add_options, from_args, option, to_dict
+from robokit.config import add_options, check_fields, describe_bounds, from_args, option, to_dict
 from robokit.errors import InputError
 
 
@@ -92,3 +93,39 @@ def test_to_dict_records_every_field():
     d = to_dict(Example(gains=(1.0, 2.0, 3.0)))
     assert set(d) == {"alpha", "count", "method", "gains", "learn", "on", "hidden"}
     assert d["gains"] == [1.0, 2.0, 3.0]
+
+
+@dataclass(frozen=True)
+class Bounded:
+    rate: float = option(0.5, help="a rate", unit="1", low=0, high=1, low_open=True)
+    count: int = option(3, help="how many", integer=True, low=1)
+    scale: float | None = option(None, help="a scale", finite=True, nullable=True)
+    gains: tuple[float, float] = option((1.0, 2.0), help="gains", n=2, low=0)
+
+    def __post_init__(self):
+        check_fields(self)
+
+
+@pytest.mark.parametrize("kwargs, text", [
+    ({"rate": 0}, "--rate must be a finite number in (0, 1], got 0"),
+    ({"rate": 1.5}, "--rate must be a finite number in (0, 1], got 1.5"),
+    ({"rate": float("nan")}, "--rate must be a finite number in (0, 1], got nan"),
+    ({"rate": "x"}, "--rate must be a finite number in (0, 1], got 'x'"),
+    ({"count": 0}, "--count must be an integer >= 1, got 0"),
+    ({"count": 2.0}, "--count must be an integer >= 1, got 2.0"),
+    ({"count": True}, "--count must be an integer >= 1, got True"),
+    ({"scale": float("inf")}, "--scale must be a finite number (or none), got inf"),
+    ({"gains": (1.0, -1.0)}, "--gains must hold values that are each a finite number >= 0"),
+])
+def test_declared_bounds_are_checked_in_one_place(kwargs, text):
+    with pytest.raises(InputError) as e:
+        Bounded(**kwargs)
+    assert str(e.value).startswith(text)
+
+
+def test_declared_bounds_accept_numpy_numbers_and_none():
+    import numpy as np
+
+    cfg = Bounded(rate=np.float64(1.0), count=np.int64(2), scale=None, gains=(0.0, 3.0))
+    assert cfg.count == 2
+    assert describe_bounds(dataclasses.fields(Bounded)[1].metadata["bounds"]) == "an integer >= 1"
