@@ -62,11 +62,13 @@ def action_counts(policy: np.ndarray) -> dict[str, int]:
 
 
 def summary(sol: Solution, grids: bool = True) -> dict:
-    """The JSON object of ``solve --json`` (``grids``: with values, policy and ties)."""
+    """The JSON object of ``solve --json`` (``grids``: with the map rows, values, policy and
+    ties)."""
     out = {"settings": settings(sol), "actions": list(ACTIONS),
            "action_counts": action_counts(sol.policy), "n_ties": int((sol.n_optimal > 1).sum())}
     if grids:
-        out.update(values=sol.values, policy=sol.policy.astype(int), ties=sol.ties)
+        out.update(grid=["".join(row) for row in sol.grid], values=sol.values,
+                   policy=sol.policy.astype(int), ties=sol.ties)
     return strict(out)
 
 

@@ -16,7 +16,10 @@ from pathlib import Path
 
 import pytest
 
+from gridworld.results import LAYOUT as GRID
 from robolearn import report
+from spinbot.results import LAYOUT as SPIN
+from thrower.results import LAYOUT as THROW
 
 MAKE_RESULTS = r"""
 import contextlib, io, sys
@@ -34,13 +37,16 @@ def run(f, *args, stdout=None):
         (out / stdout).parent.mkdir(parents=True, exist_ok=True)
         (out / stdout).write_text(buf.getvalue())
 
-run(spinbot, "identify", "--course", "--model", "rigid", "--plot", str(out / "spinbot/course"))
-run(gridworld, "plot", "--horizon", "15", "--out", str(out / "gridworld/a_finite_T15"))
-run(gridworld, "horizon", "--state", "9,4", "--json", stdout="gridworld/a_horizon_9_4.json")
-run(gridworld, "plot", "--horizon", "15", "--stochastic", "--out", str(out / "gridworld/d_noisy_T15"))
-run(thrower, "homework", "--out", str(out / "thrower/homework"), "--trials", "2", "--iterations",
+from gridworld.results import LAYOUT as G
+from spinbot.results import LAYOUT as S
+from thrower.results import LAYOUT as T
+run(spinbot, "identify", "--course", "--model", "rigid", "--plot", str(out / S["course_figures"]))
+run(gridworld, "plot", "--horizon", "15", "--out", str(out / G["finite"]))
+run(gridworld, "horizon", "--state", "9,4", "--json", stdout=G["horizon"])
+run(gridworld, "plot", "--horizon", "15", "--stochastic", "--out", str(out / G["noisy"]))
+run(thrower, "homework", "--out", str(out / T["homework_figures"]), "--trials", "2", "--iterations",
     "3", "--episodes", "5", "--threads", "1", "--no-compare")
-run(thrower, "explore", "--out", str(out / "thrower/exploration"), "--trials", "2",
+run(thrower, "explore", "--out", str(out / T["exploration_figures"]), "--trials", "2",
     "--iterations", "3", "--episodes", "5", "--threads", "1")
 """
 
@@ -115,28 +121,31 @@ def test_report_answers_every_question_with_this_runs_numbers(results):
     assert proc.stdout.split() == [str(results / "report.html"), str(results / "report.md")]
     page = check_html(results / "report.html")
     md = (results / "report.md").read_text()
-    blocks = report.build(results)
-    assert report.answered(blocks) == list(report.QUESTIONS)
+    built = report.build(results)
+    assert report.answered(built) == list(report.QUESTIONS)
     for q in report.QUESTIONS:  # a heading per question, in both renderings
         assert re.search(rf"^### {re.escape(q)} ", md, re.M), q
-    assert "Missing" not in md.split("### Check")[0]  # 5.1a-g are complete here
+        assert f'id="q{q.replace(".", "-")}"' in (results / "report.html").read_text(), q
+    assert "Missing" not in md.split("### 5.1g")[0]  # 5.1a-f are complete here
 
-    # the run's own numbers appear: identified parameters with standard errors ...
-    course = json.loads((results / "spinbot/course/summary.json").read_text())
+    # the run's own numbers appear: identified parameters with standard errors and the
+    # verdicts spinbot identify wrote ...
+    course = json.loads((results / SPIN["course"]).read_text())
     for name, d in course["parameters"].items():
         assert f"| {name} | {report.g(d['value'], 6)} | {report.g(d['stderr'], 3)} |" in md
+    for v in course["verdicts"]:
+        assert f"- {v}" in md
     # ... gridworld answers (the noisy action counts, the horizon at which (9,4) changes) ...
-    noisy = json.loads((results / "gridworld/d_noisy_T15/summary.json").read_text())
+    noisy = json.loads((results / GRID["noisy"] / "summary.json").read_text())
     for action, n in noisy["action_counts"].items():
         assert f"{action} {n}" in md
     assert "| 11-30 | right |" in md
-    # ... final returns with confidence intervals of every configuration ...
-    hw = json.loads((results / "thrower/homework/summary.json").read_text())
+    # ... the exploratory average with its interval of every configuration ...
+    hw = json.loads((results / THROW["homework"]).read_text())
     for s in hw["configurations"].values():
-        if s["final_mean_return"] is not None:
-            lo, hi = s["final_ci95"]
-            assert f"| {report.g(s['final_mean_return'])} | [{report.g(lo)}, {report.g(hi)}] |" in md
-    ex = json.loads((results / "thrower/exploration/exploration.json").read_text())
+        lo, hi = s["final_ci95"]
+        assert f"| {report.g(s['final_mean_return'])} | [{report.g(lo)}, {report.g(hi)}] |" in md
+    ex = json.loads((results / THROW["exploration"]).read_text())
     assert report.g(ex["final_mean_return_parameter"]) in md
     # ... and the figures of those runs, the same in both files: every spinbot and thrower
     # figure, each gridworld run's policy
@@ -146,8 +155,11 @@ def test_report_answers_every_question_with_this_runs_numbers(results):
             for p in (results / folder).rglob("*.png")}
     pngs |= {str(p.relative_to(results)) for p in results.glob("gridworld/*/policy.png")}
     assert len(pngs) == 10 and pngs <= set(shown)
-    # parts this small run did not produce say so, they do not fail
-    assert "> **Missing:** gridworld/c_gamma08/summary.json is missing." in md
+    # parts this small run did not produce get a visible note: the file and its command
+    assert (f"> **Missing:** `{GRID['discounted']}/summary.json` is missing: `gridworld plot "
+            "--gamma 0.8 --out results/gridworld/c_gamma08` writes it") in md
+    # --no-compare: no empty value, the natural gradient's absence said
+    assert " — s." not in md and "no natural-gradient run in this summary" in md
 
 
 def test_embedded_figures_are_the_files(results, tmp_path):
@@ -155,7 +167,7 @@ def test_embedded_figures_are_the_files(results, tmp_path):
     html_path, _ = report.write(cfg)
     page = check_html(html_path, embed=True)
     files = {base64.b64decode(s.split(",", 1)[1]) for s in page.src}
-    assert (results / "spinbot/course/joint2.png").read_bytes() in files
+    assert (results / SPIN["course_figures"] / "joint2.png").read_bytes() in files
 
 
 def test_missing_results_say_so(tmp_path):
@@ -165,22 +177,37 @@ def test_missing_results_say_so(tmp_path):
     md = (tmp_path / "report.md").read_text()
     for q in report.QUESTIONS:  # still every question, each part saying what is missing
         assert f"### {q} " in md
-    for part in ("spinbot/course/summary.json", "results/gridworld is missing",
-                 "thrower/homework/summary.json", "exploration.json is missing"):
-        assert part in md
+    for rel, command in ((SPIN["course"], "spinbot identify --course"),
+                         (f"{GRID['finite']}/summary.json", "gridworld plot --horizon 15"),
+                         (GRID["horizon"], "gridworld horizon --state 9,4"),
+                         (THROW["homework"], "thrower homework"),
+                         (THROW["exploration"], "thrower explore")):
+        assert re.search(rf"> \*\*Missing:\*\* `{re.escape(rel)}` is missing: `{command}", md), rel
     assert "No run.json records" in md
 
 
-def test_unreadable_or_unexpected_files_are_reported_not_fatal(tmp_path):
+def test_text_is_escaped_in_html(tmp_path):
+    (tmp_path / "thrower/exploration").mkdir(parents=True)
+    (tmp_path / THROW["exploration"]).write_text("<script>alert(1)</script>")
+    html_path, md_path = report.write(report.ReportConfig(results=tmp_path,
+                                                          title="<b>mine</b> & yours"))
+    text = html_path.read_text()
+    assert "<script" not in text and "&lt;b&gt;mine&lt;/b&gt; &amp; yours" in text
+    check_html(html_path)
+
+
+def test_unreadable_files_are_named_and_bugs_propagate(tmp_path):
     (tmp_path / "spinbot/course").mkdir(parents=True)
-    (tmp_path / "spinbot/course/summary.json").write_text("{not json")
-    (tmp_path / "thrower/homework").mkdir(parents=True)
-    (tmp_path / "thrower/homework/summary.json").write_text('{"configurations": 3}')
+    (tmp_path / SPIN["course"]).write_text("{not json")
     html_path, md_path = report.write(report.ReportConfig(results=tmp_path))
     md = md_path.read_text()
-    assert "spinbot/course/summary.json: unreadable" in md
-    assert "5.3 and 5.4: the results are present but not in the expected form" in md
+    assert f"`{SPIN['course']}`: unreadable (JSONDecodeError" in md
     check_html(html_path)
+    # a summary of another shape is no "rerun make demo": the error is not hidden
+    (tmp_path / "thrower/homework").mkdir(parents=True)
+    (tmp_path / THROW["homework"]).write_text('{"configurations": 3}')
+    with pytest.raises(AttributeError):
+        report.build(tmp_path)
 
 
 def test_bad_results_folder_is_one_line_exit_2(tmp_path):
@@ -190,3 +217,11 @@ def test_bad_results_folder_is_one_line_exit_2(tmp_path):
     (tmp_path / "f").write_text("x")
     proc = robolearn("report", str(tmp_path / "f"))
     assert proc.returncode == 2 and "is a file" in proc.stderr
+
+
+def test_a_folder_in_the_way_is_refused_before_anything_is_written(tmp_path):
+    (tmp_path / "report.html").mkdir()
+    proc = robolearn("report", str(tmp_path))
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert "report.html" in proc.stderr and "is a folder" in proc.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["report.html"]
