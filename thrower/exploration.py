@@ -10,6 +10,12 @@ Both explorers use the same update: REPS weights (KL bound epsilon) on the episo
 
 The per-step noise is scaled so both perturb the commanded trajectory by the same RMS at the
 start, so the comparison is of where the exploration goes, not how much of it there is.
+
+Beside the learning curves, :func:`measure` records at mu = 0 what explains them: the spread
+of the landing point and of the returns under either noise, and the fraction of the
+action-noise energy that lies in the span of the DMP weights (the DMP's desired trajectory is
+linear in its weights, so that span is the column space of one matrix): only that part can be
+credited to anything the policy can learn; the projection back onto the DMP discards the rest.
 """
 
 from __future__ import annotations
@@ -21,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robokit.config import option
+from robokit.config import check_fields, option
 from robokit.errors import InputError
 from thrower.search import SearchConfig, reps_weights
 from thrower.task import ThrowConfig, ThrowTask
@@ -39,9 +45,14 @@ class ExploreConfig:
                                "per step is matched to it")
     epsilon: float = option(1.0, unit="nats", help="KL bound of the REPS update of both explorers")
     seed: int = option(0, help="master seed (>= 0): the noise match draws from "
-                               "SeedSequence(seed).spawn(trials + 1)[0], trial i from [i + 1]")
+                               "SeedSequence(seed).spawn(trials + 2)[0], trial i from [i + 1], the "
+                               "measurements at mu = 0 from [trials + 1]")
+    probe: int = option(200, integer=True, low=2, high=100_000,
+                        help="episodes per explorer for the measurements at mu = 0 (landing "
+                             "spread, return spread, noise energy in the DMP's span)")
 
     def __post_init__(self):
+        check_fields(self)
         SearchConfig(trials=self.trials, iterations=self.iterations, episodes=self.episodes,
                      seed=self.seed, epsilon=self.epsilon)  # the same checks and messages
         s = self.sigma
@@ -54,12 +65,59 @@ class ExploreConfig:
         noise, *trials = np.random.SeedSequence(self.seed).spawn(self.trials + 1)
         return noise, trials
 
+    def measure_seed(self) -> np.random.SeedSequence:
+        """The measurements' seed (a further child: the others do not change)."""
+        return np.random.SeedSequence(self.seed).spawn(self.trials + 2)[-1]
+
 
 def matched_noise(task: ThrowTask, sigma: float, rng: np.random.Generator, n: int = 200) -> float:
     """Per-step std [rad] whose RMS perturbation of q_des equals that of N(0, sigma^2) weights."""
     q0, _ = task.dmp.rollout(np.zeros((1, task.dmp.n_weights)))
     q, _ = task.dmp.rollout(rng.normal(0, sigma, (n, task.dmp.n_weights)))
     return float(np.sqrt(np.mean((q - q0) ** 2)))
+
+
+def dmp_span(task: ThrowTask) -> np.ndarray:
+    """Orthonormal basis (2 (steps - 1), n_weights) of the desired-trajectory deviations the DMP
+    weights can produce (the start sample, fixed, left out)."""
+    dmp = task.dmp
+    q0, _ = dmp.rollout(np.zeros((1, dmp.n_weights)))
+    q, _ = dmp.rollout(np.eye(dmp.n_weights))
+    basis, _ = np.linalg.qr((q - q0)[:, 1:].reshape(dmp.n_weights, -1).T)
+    return basis
+
+
+def energy_in_span(basis: np.ndarray, eps: np.ndarray) -> float:
+    """Fraction of the energy of the perturbations ``eps`` (B, steps, 2) in the span ``basis``."""
+    flat = eps[:, 1:].reshape(len(eps), -1)
+    return float(np.sum((flat @ basis) ** 2) / np.sum(flat ** 2))
+
+
+def _spread_mm(pos: np.ndarray) -> float:
+    """RMS distance of the points (B, 2) [m] from their mean, in mm."""
+    return float(1e3 * np.sqrt(np.mean(np.sum((pos - pos.mean(0)) ** 2, axis=1))))
+
+
+def measure(task: ThrowTask, cfg: ExploreConfig, action_noise: float) -> dict:
+    """At mu = 0, ``cfg.probe`` episodes of each noise: the landing point's spread [mm], the
+    returns' mean and std, and the action noise's energy in the DMP's span."""
+    dmp, n = task.dmp, cfg.probe
+    rng = np.random.default_rng(cfg.measure_seed())
+    rp = task.rollout(cfg.sigma * rng.standard_normal((n, dmp.n_weights)))
+    q, qd = dmp.rollout(np.zeros((1, dmp.n_weights)))
+    eps = action_noise * rng.standard_normal((n, dmp.steps, 2))
+    eps[:, 0] = 0.0
+    ra = task.rollout_desired(q + eps, np.broadcast_to(qd, eps.shape))
+    out: dict = {"episodes": n, "n_weights": dmp.n_weights,
+                 "action_energy_in_span": energy_in_span(dmp_span(task), eps),
+                 "landing_spread_mm": {}, "return_std": {}, "return_mean": {}, "unstable": {}}
+    for name, r in (("parameter", rp), ("action", ra)):
+        ok = ~r.unstable
+        out["landing_spread_mm"][name] = _spread_mm(r.ball_final[ok])
+        out["return_std"][name] = float(r.reward[ok].std())
+        out["return_mean"][name] = float(r.reward[ok].mean())
+        out["unstable"][name] = int((~ok).sum())
+    return out
 
 
 def explore_trial(task: ThrowTask, cfg: ExploreConfig, trial: int, action_noise: float) -> dict:
@@ -124,6 +182,7 @@ def compare(task: ThrowTask | ThrowConfig | None = None, cfg: ExploreConfig | No
                                         name=lambda u: f"exploration trial {u[2]}")
     curves = {k: np.stack([p["curves"][k] for p in parts]) for k in ("parameter", "action")}
     return {"curves": curves, "spread_at_start": parts[0]["spread_at_start"],
+            "measurements": measure(task, cfg, s_act),
             "action_noise_rad": s_act, "sigma": cfg.sigma, "epsilon": cfg.epsilon,
             "episodes": cfg.episodes, "trials": cfg.trials, "iterations": cfg.iterations,
             "seed": cfg.seed}
