@@ -139,14 +139,46 @@ def _norm(values):
     return SymLogNorm(linthresh=10.0, vmin=-lim, vmax=lim)
 
 
+def value_label(v: float) -> str:
+    """A value in at most about 5 characters: 525, -1e5 as -100k, 15000 as 15k, 3012 as 3.01k."""
+    a = abs(v)
+    if a < 999.5:
+        return f"{v:.0f}" if a >= 9.95 or v == round(v) else f"{v:.2g}"
+    for div, suffix in ((1e3, "k"), (1e6, "M"), (1e9, "G")):
+        if a < 999.5 * div:
+            return f"{v / div:.3g}{suffix}"
+    return f"{v:.0e}"
+
+
+#: per-cell labels: largest font [pt]; the font shrinks to fit the cell, and no label is
+#: drawn below MIN_LABEL_PT
+MAX_LABEL_PT, MIN_LABEL_PT = 13.0, 5.0
+
+
+def _cell_labels(ax, values: np.ndarray, cell_inches: float, cmap, norm) -> None:
+    """Each cell's value, as large as the cell allows (readable when the figure is shown at
+    half a page's width), dark or light against the cell's colour."""
+    labels = {(r, c): value_label(v) for (r, c), v in np.ndenumerate(values)}
+    longest = max(len(t) for t in labels.values())
+    size = min(MAX_LABEL_PT, cell_inches * 72 * 0.9 / (0.62 * longest))
+    if size < MIN_LABEL_PT:
+        return
+    for (r, c), text in labels.items():
+        red, green, blue, _ = cmap(norm(values[r, c]))
+        dark = 0.299 * red + 0.587 * green + 0.114 * blue < 0.45
+        ax.text(c, r, text, ha="center", va="center", fontsize=size,
+                color="white" if dark else "black")
+
+
 def value_heatmap(grid, values, title="") -> Figure:
     fig, ax = subplots(figsize=_figsize(grid.shape, 3, 1))
     k = _stride(values.shape, MAX_SHOWN)
     shown = _sub(values, k)
-    im = _show(ax, shown, cmap="RdYlGn", norm=_norm(values))
+    norm = _norm(values)
+    im = _show(ax, shown, cmap="RdYlGn", norm=norm)
     if values.size <= 400:
-        for (r, c), v in np.ndenumerate(values):
-            ax.text(c, r, f"{v:.3g}", ha="center", va="center", fontsize=5.5)
+        cell = min(CELL_INCHES, MAX_INCHES / max(values.shape))
+        _cell_labels(ax, values, cell, im.get_cmap(), norm)
     fig.colorbar(im, ax=ax, label="value (symlog)")
     _axes_ticks(ax, grid.shape, k)
     ax.set_title(title + _every(k), fontsize=9)

@@ -77,7 +77,7 @@ def _crossings(mdp, path: list[int]) -> str:
 def _route_text(mdp, path: list[int]) -> str:
     end = A.cell(path[-1], mdp)
     sym = str(mdp.grid.ravel()[path[-1]])
-    return (f"{len(path) - 1} moves to {end} ({A.SYMBOLS[sym]}), crossing "
+    return (f"{len(path) - 1} moves to {end} ({A.SYMBOLS[sym]}), passing "
             f"{_crossings(mdp, path)}")
 
 
@@ -109,8 +109,8 @@ def _finite(page, a: dict) -> A.FiniteResult | None:
     to_goal = [r for r in routes if len(r) > 1 and r[-1] == best]
     wet = sum("water" in A.crossed(mdp, r) for r in to_goal)
     page.p(f"From {A.cell(start, mdp)} with {T} steps left the route (every move succeeds) takes "
-           f"{_route_text(mdp, path)}. Of the {len(to_goal)} cells whose route ends at "
-           f"{A.cell(best, mdp)}, {wet} cross water on the way.")
+           f"{_route_text(mdp, path)}. Routes that cross water: {wet} of the {len(to_goal)} "
+           f"that end at {A.cell(best, mdp)}.")
     return sol
 
 
@@ -132,8 +132,13 @@ def _horizon(page, hz: dict, mdp) -> None:
     if mdp is not None:
         sol = A.finite_policies(mdp, t)
         path = A.route(mdp, mdp.state(r - 1, c - 1), lambda k: sol.at(k)[1], t)
+        costs = [name for name, states in A.crossed(mdp, path).items()
+                 if mdp.rewards[states[0]] < 0]
+        here = A.SYMBOLS[str(mdp.grid[r - 1, c - 1])]
         text += (f" With {t} steps the route takes {_route_text(mdp, path)}: from that horizon "
-                 "on, what it collects at the end pays for what it crosses.")
+                 "on, the rewards at its end " + (f"pay for the {' and the '.join(costs)} on the way"
+                                                 if costs else f"are worth more than what the "
+                                                 f"{here} cell gives") + ".")
     page.p(text)
 
 
@@ -196,8 +201,8 @@ def _changes(page, a: dict, c: dict) -> None:
     q = A.q_values(mdp, np.asarray(c["values"]), gamma)
     ch = A.changes(mdp, a["policy"], c["policy"], q)
     T = a["settings"]["horizon"]
-    page.p(f"Compared cell by cell with the T = {T} policy, {len(ch)} of {mdp.n_states} cells act "
-           f"differently (Q values of gamma = {page.g(gamma)}):")
+    page.p(f"Compared cell by cell with the T = {T} policy, the actions differ in {len(ch)} of "
+           f"{mdp.n_states} cells (Q values of the gamma = {page.g(gamma)} problem):")
     page.table(["cell", "symbol", f"T = {T}", f"gamma = {page.g(gamma)}", "Q(T action)",
                 "Q(gamma action)"],
                [[A.cell(x.state, mdp), A.SYMBOLS[str(mdp.grid.ravel()[x.state])],
@@ -218,8 +223,10 @@ def _changes(page, a: dict, c: dict) -> None:
            f"{ACTIONS[x.before]}: Q({ACTIONS[x.after]}) = {page.g(x.q_after, 5)} against "
            f"Q({ACTIONS[x.before]}) = {page.g(x.q_before, 5)}. Its route takes "
            f"{_route_text(mdp, path)}; the T = {T} route takes {_route_text(mdp, finite)}."
-           + (f" The detour avoids the {' and the '.join(avoided)}: discounted, the rewards at "
-              "the end of the short route no longer pay for that cost now." if avoided else ""))
+           + (f" The detour avoids the {' and the '.join(avoided)}: with gamma = {page.g(gamma)} "
+              "the rewards beyond the short route are discounted too much to pay for "
+              + ("them" if len(avoided) > 1 else "it") + ", and the longer way round is worth "
+              "more." if avoided else ""))
 
 
 def _part_c(page, a: dict | None, c: dict | None) -> None:
@@ -256,8 +263,8 @@ def _part_d(page, a: dict | None) -> None:
            f"deterministic. Action counts with {d['settings']['horizon']} steps left: "
            + ", ".join(f"{k} {v}" for k, v in sorted(counts.items(), key=lambda kv: -kv[1]))
            + f". The most common action is **{top}**"
-           + (f" (with deterministic actions {a['action_counts']['stay']} cells stay)."
-              if a is not None else "."))
+           + (f" (with deterministic actions: {a['action_counts']['stay']} of "
+              f"{sum(a['action_counts'].values())} cells)." if a is not None else "."))
     page.p(f"Why: 'stay' is the only action whose outcome is certain. Of the {prof['stay']} cells "
            f"that stay, {prof['stay_near_danger']} border a danger cell"
            + (f" (reward {g(danger)}: one slip costs more than anything the map offers)"
@@ -265,7 +272,8 @@ def _part_d(page, a: dict | None) -> None:
            + f" and {prof['stay_on_dirt']} are dirt"
            + (f" (reward {g(dirt)}, collected every step for sure by staying)." if dirt is not None
               else "."))
-    _figs(page, "noisy", "5.2d", ("policy.png", "values.png"))
+    _figs(page, "noisy", "5.2d", ("policy.png",))
+    _figs(page, "noisy", "5.2d", ("values.png",))  # alone: its per-cell numbers are read
 
 
 def _part_e(page, c: dict | None) -> None:

@@ -47,3 +47,21 @@ def test_maps_draw_their_symbols():
     fig, ax = plots.subplots()
     plots.draw_map(ax, maps.load_map(None))
     assert sum(t.get_text() == "T" for t in ax.texts) == 1
+
+
+def test_heatmap_numbers_are_readable_at_half_a_page():
+    sol = problem.solve(ModelConfig(stochastic=True), SolveConfig(horizon=15))
+    fig = plots.value_heatmap(sol.grid, sol.values)
+    texts = fig.axes[0].texts
+    assert len(texts) == sol.values.size
+    # shown 450 px wide (half of the report's 60em column), the digits are at least ~7 px tall
+    width_px = fig.get_size_inches()[0] * 120
+    assert min(t.get_fontsize() for t in texts) * 120 / 72 * 450 / width_px >= 7
+    assert {t.get_text() for t in texts} >= {"15k", "525", "-111k"}
+
+
+@pytest.mark.parametrize("v, text", [(0, "0"), (525, "525"), (-100000, "-100k"), (15000, "15k"),
+                                     (3012.5, "3.01k"), (0.95, "0.95"), (-281430, "-281k"),
+                                     (2.5e6, "2.5M")])
+def test_value_labels_are_short(v, text):
+    assert plots.value_label(v) == text

@@ -225,3 +225,16 @@ def test_a_folder_in_the_way_is_refused_before_anything_is_written(tmp_path):
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
     assert "report.html" in proc.stderr and "is a folder" in proc.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["report.html"]
+
+
+def test_the_gridworld_demo_writes_where_the_report_reads(tmp_path):
+    script = (Path(__file__).resolve().parents[1] / "scripts/demo-gridworld.sh").read_text()
+    assert "from gridworld.results import shell" in script
+    root = tmp_path / "my results"
+    code = ('eval "$("$0" -c \'import sys; from gridworld.results import shell; '
+            'print(shell(sys.argv[1]))\' "$1")"; ' + "; ".join(f'echo "${k}"' for k in GRID))
+    out = subprocess.run(["bash", "-c", code, sys.executable, str(root)], capture_output=True,
+                         text=True, check=True).stdout.splitlines()
+    assert out == [str(root / rel) for rel in GRID.values()]
+    for key in GRID:  # every path the script writes is a layout path
+        assert f'"${key}"' in script or f'"${{{key}' in script, key
