@@ -132,8 +132,7 @@ def _horizon(page, hz: dict, mdp) -> None:
     if mdp is not None:
         sol = A.finite_policies(mdp, t)
         path = A.route(mdp, mdp.state(r - 1, c - 1), lambda k: sol.at(k)[1], t)
-        costs = [name for name, states in A.crossed(mdp, path).items()
-                 if mdp.rewards[states[0]] < 0]
+        costs = _costs(mdp, path)
         here = A.SYMBOLS[str(mdp.grid[r - 1, c - 1])]
         text += (f" With {t} steps the route takes {_route_text(mdp, path)}: from that horizon "
                  "on, the rewards at its end " + (f"pay for the {' and the '.join(costs)} on the way"
@@ -192,6 +191,16 @@ def _part_b(page, a: dict | None, c: dict | None) -> None:
            f"{page.g(c['settings']['bellman_residual'], 2)}.")
 
 
+def _costs(mdp, path: list[int]) -> list[str]:
+    """The names of the costly symbols (negative reward) a route crosses."""
+    return [name for name, states in A.crossed(mdp, path).items() if mdp.rewards[states[0]] < 0]
+
+
+def _short(mdp, path: list[int]) -> str:
+    costs = _costs(mdp, path)
+    return f"{len(path) - 1} moves" + (f", through the {' and the '.join(costs)}" if costs else "")
+
+
 def _changes(page, a: dict, c: dict) -> None:
     mdp, gamma = A.mdp_of(c), c["settings"]["gamma"]
     if A.mdp_of(a).grid.tolist() != mdp.grid.tolist():
@@ -200,29 +209,30 @@ def _changes(page, a: dict, c: dict) -> None:
         return
     q = A.q_values(mdp, np.asarray(c["values"]), gamma)
     ch = A.changes(mdp, a["policy"], c["policy"], q)
-    T = a["settings"]["horizon"]
+    T, pol = a["settings"]["horizon"], np.ravel(c["policy"])
+    sol = A.finite_policies(mdp, T)
+    finite = {x.state: A.route(mdp, x.state, lambda k: sol.at(k)[1], T) for x in ch}
+    disc = {x.state: A.route(mdp, x.state, lambda k: pol, mdp.n_states) for x in ch}
     page.p(f"Compared cell by cell with the T = {T} policy, the actions differ in {len(ch)} of "
-           f"{mdp.n_states} cells (Q values of the gamma = {page.g(gamma)} problem):")
+           f"{mdp.n_states} cells (Q values of the gamma = {page.g(gamma)} problem; routes with "
+           "every move succeeding):")
     page.table(["cell", "symbol", f"T = {T}", f"gamma = {page.g(gamma)}", "Q(T action)",
-                "Q(gamma action)"],
+                "Q(gamma action)", f"route, T = {T}", "route, gamma"],
                [[A.cell(x.state, mdp), A.SYMBOLS[str(mdp.grid.ravel()[x.state])],
                  ACTIONS[x.before], ACTIONS[x.after], page.g(x.q_before, 5),
-                 page.g(x.q_after, 5)] for x in ch])
+                 page.g(x.q_after, 5), _short(mdp, finite[x.state]), _short(mdp, disc[x.state])]
+                for x in ch])
     start = mdp.state(STATE[0] - 1, STATE[1] - 1)
-    mine = [x for x in ch if x.state == start]
-    if not mine:
-        page.p(f"At {A.cell(start, mdp)} both act alike ({ACTIONS[np.ravel(c['policy'])[start]]}).")
+    if start not in disc:
+        page.p(f"At {A.cell(start, mdp)} both act alike ({ACTIONS[pol[start]]}).")
         return
-    x = mine[0]
-    pol = np.ravel(c["policy"])
-    path = A.route(mdp, start, lambda k: pol, mdp.n_states)
-    sol = A.finite_policies(mdp, T)
-    finite = A.route(mdp, start, lambda k: sol.at(k)[1], T)
-    avoided = sorted(set(A.crossed(mdp, finite)) - set(A.crossed(mdp, path)) - {"toy"})
+    x = next(x for x in ch if x.state == start)
+    avoided = [n for n in _costs(mdp, finite[start]) if n not in _costs(mdp, disc[start])]
     page.p(f"At {A.cell(start, mdp)} the discounted robot goes {ACTIONS[x.after]} instead of "
            f"{ACTIONS[x.before]}: Q({ACTIONS[x.after]}) = {page.g(x.q_after, 5)} against "
            f"Q({ACTIONS[x.before]}) = {page.g(x.q_before, 5)}. Its route takes "
-           f"{_route_text(mdp, path)}; the T = {T} route takes {_route_text(mdp, finite)}."
+           f"{_route_text(mdp, disc[start])}; the T = {T} route takes "
+           f"{_route_text(mdp, finite[start])}."
            + (f" The detour avoids the {' and the '.join(avoided)}: with gamma = {page.g(gamma)} "
               "the rewards beyond the short route are discounted too much to pay for "
               + ("them" if len(avoided) > 1 else "it") + ", and the longer way round is worth "

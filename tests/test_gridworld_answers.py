@@ -74,7 +74,8 @@ def test_the_apartments_answers(apartment):
     root, md = apartment
     # 5.2c: exactly the cells whose action differs, (9,4)'s detour and its Q values
     assert changed_rows(md) == brute_force_changes(root) == ["8,9", "9,3", "9,4", "9,10"]
-    assert "| (9,4) | dirt | right | left | -1308.8 | 337.69 |" in md
+    assert ("| (9,4) | dirt | right | left | -1308.8 | 337.69 | 7 moves, through the cat and the "
+            "water | 13 moves, through the water |") in md
     assert "Its route takes 13 moves to (5,7) (toy)" in md and "The detour avoids the cat" in md
     # 5.2a: the T = 15 route from (9,4) crosses the cat and the water
     assert re.search(r"From \(9,4\) with 15 steps left the route .* takes 7 moves to \(5,7\) \(toy\), "
