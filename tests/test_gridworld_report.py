@@ -50,3 +50,14 @@ def test_files_round_trip(apartment, tmp_path):
         report.check_output_file(tmp_path / "a.csv")
     with pytest.raises(InputError, match="use --out FILE.npz"):
         report.check_output_file(tmp_path / "a.json", (1000, 1000))
+
+
+def test_summary_holds_the_map_it_solved(apartment):
+    s = report.summary(apartment)
+    assert s["grid"] == ["".join(row) for row in apartment.grid]
+    assert "grid" not in report.summary(apartment, grids=False)
+    from gridworld import answers
+
+    m = answers.mdp_of(s)  # the report rebuilds the run's MDP from its summary
+    np.testing.assert_array_equal(m.rewards, apartment.mdp.rewards)
+    assert m.noise == apartment.mdp.noise
