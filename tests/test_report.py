@@ -238,3 +238,23 @@ def test_the_gridworld_demo_writes_where_the_report_reads(tmp_path):
     assert out == [str(root / rel) for rel in GRID.values()]
     for key in GRID:  # every path the script writes is a layout path
         assert f'"${key}"' in script or f'"${{{key}' in script, key
+
+
+def test_method_table_headlines_the_mean_policy(results, tmp_path):
+    hw = json.loads((results / THROW["homework"]).read_text())
+    for i, s in enumerate(hw["configurations"].values()):  # what thrower homework now records
+        s["mean_policy"] = {"return": -100.0 - i, "ci95": [-120.0 - i, -80.0 - i],
+                            "physics": "reference"}
+        s["exploratory"] = {"return": -1000.0 - i, "ci95": [-1200.0 - i, -800.0 - i]}
+    (tmp_path / "thrower/homework").mkdir(parents=True)
+    (tmp_path / THROW["homework"]).write_text(json.dumps(hw))
+    page = report.build(tmp_path)
+    md = page.markdown
+    first = next(iter(hw["configurations"].values()))
+    assert f"| {first['name']} | -100 | [-120, -80] | -1000 | [-1200, -800] | 0 of 2 |" in md
+    assert "no mean-policy returns" not in md
+    best = max(hw["configurations"].values(), key=lambda s: s["mean_policy"]["return"])
+    assert f"| 5.3 | best final mean policy | -100 ({best['name']}) |" in md
+    # the best single episode is reported, labelled, and not in the headlines
+    glance = md.split("## 5.1")[0]
+    assert "best episode" not in glance.lower() and "single best episode" in md
