@@ -251,6 +251,7 @@ def test_method_table_headlines_the_mean_policy(results, tmp_path):
     page = report.build(tmp_path)
     md = page.markdown
     first = next(iter(hw["configurations"].values()))
+    assert "| method | final mean policy return (reference physics) | 95% CI |" in md
     assert f"| {first['name']} | -100 | [-120, -80] | -1000 | [-1200, -800] | 0 of 2 |" in md
     assert "no mean-policy returns" not in md
     best = max(hw["configurations"].values(), key=lambda s: s["mean_policy"]["return"])

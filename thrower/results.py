@@ -99,8 +99,12 @@ def _table(page, hw: dict) -> None:
         page.missing("this run's summary has no mean-policy returns (`mean_policy`, written by "
                      f"newer versions of `{COMMANDS['homework']}`): the table shows the "
                      "exploratory averages only; rerun it for the headline.")
-    page.table(["method", "final mean policy return", "95% CI", "exploratory average (final "
-                "iteration)", "95% CI", "diverged"], method_rows(configs))
+    physics = sorted({s["mean_policy"].get("physics") for s in configs.values()
+                      if "mean_policy" in s} - {None})
+    page.table(["method", "final mean policy return"
+                + (f" ({', '.join(physics)} physics)" if physics else ""), "95% CI",
+                "exploratory average (final iteration)", "95% CI", "diverged"],
+               method_rows(configs))
 
 
 def _answer(page, figs: dict, q: str, title: str, text: str, figure: str) -> None:
