@@ -69,7 +69,7 @@ def _course(page, course: dict) -> None:
            f"(theta1 + theta2) = {g(course['g'])} +- {g(course['g_stderr'], 2)} m/s^2. The "
            "verdicts of `spinbot identify`:")
     page.items(course["verdicts"])
-    models = course.get("models") or {course["model"]: course}
+    models = course["models"]  # rigid, friction, full and the configured model (--plot)
     page.h3("5.1f Predicted vs recorded forces")
     page.p("One figure per joint: the recorded forces and the predictions of the identified "
            "models, with residuals. RMSE per joint (N, N m, N):")
@@ -84,7 +84,7 @@ def _course(page, course: dict) -> None:
 def _terms(page, course: dict) -> None:
     g, vec = page.g, page.vec
     support = course.get("term_support")
-    if not support:
+    if support is None:  # only least squares tests the terms (identify --method iv does not)
         return
     page.p("Which grey-box terms does the data support? `spinbot identify` adds each term alone "
            "and judges it on held-out data:")
@@ -172,9 +172,8 @@ def glance(page) -> list[list[str]]:
     rows = [["5.1d-e", f"course data, {c['model']} model",
              f"m1 = {g(c['m1'])} kg, m2 = {g(c['m2'])} kg, g = {g(c['g'])} m/s^2; RMSE "
              f"{vec(c['rmse'], 3)}"]]
-    full = c.get("models", {}).get("full")
-    if full:
-        rows.append(["5.1f", "course data, grey-box model",
+    full = c["models"]["full"]
+    rows.append(["5.1f", "course data, grey-box model",
                      f"m1 = {g(full['m1'])} kg, m2 = {g(full['m2'])} kg, g = {g(full['g'])} "
                      f"m/s^2; RMSE {vec(full['rmse'], 3)}"])
     return rows

@@ -17,12 +17,11 @@ def _run_rows(page: Page) -> tuple[list[list[str]], dict]:
         d = page.json(rel.as_posix())
         if d is None:
             continue
-        cmd = d.get("command")
+        cmd = d["command"]  # robokit.runfolder writes every field below
         rows.append([rel.parent.as_posix(), " ".join(cmd) if isinstance(cmd, list) else str(cmd),
-                     g(d.get("seconds"), 3), d.get("started", "—"),
-                     ", ".join(f"{k} {v}" for k, v in d.get("versions", {}).items()
-                               if k in _VERSIONS)])
-        machine = machine or d.get("machine") or {}
+                     g(d["seconds"], 3), d["started"],
+                     ", ".join(f"{k} {v}" for k, v in d["versions"].items() if k in _VERSIONS)])
+        machine = machine or d["machine"]
     return rows, machine
 
 
