@@ -153,7 +153,8 @@ class Page:
         paths = list(paths)
         caps = [caption] * len(paths) if isinstance(caption, str) else list(caption)
         if paths:
-            self.parts.append("\n".join(f"![{c}]({f})" for f, c in zip(paths, caps, strict=True)))
+            images = "\n".join(f"![{c}]({f})" for f, c in zip(paths, caps, strict=True))
+            self.parts.append(images + "\\\n*" + "; ".join(dict.fromkeys(caps)) + "*")
 
     def link(self, src: str, text: str) -> None:
         self.parts.append(f"[{text}]({src})")
