@@ -47,7 +47,7 @@ run(gridworld, "plot", "--horizon", "15", "--stochastic", "--out", str(out / G["
 run(thrower, "homework", "--out", str(out / T["homework_figures"]), "--trials", "2", "--iterations",
     "3", "--episodes", "5", "--threads", "1", "--no-compare")
 run(thrower, "explore", "--out", str(out / T["exploration_figures"]), "--trials", "2",
-    "--iterations", "3", "--episodes", "5", "--threads", "1")
+    "--iterations", "3", "--episodes", "5", "--probe", "20", "--threads", "1")
 """
 
 
@@ -147,6 +147,10 @@ def test_report_answers_every_question_with_this_runs_numbers(results):
         assert f"| {report.g(s['final_mean_return'])} | [{report.g(lo)}, {report.g(hi)}] |" in md
     ex = json.loads((results / THROW["exploration"]).read_text())
     assert report.g(ex["final_mean_return_parameter"]) in md
+    m = ex["measurements"]  # 5.4a explained from the experiment's own measurements
+    assert f"| {report.g(m['landing_spread_mm']['parameter'], 3)} | " \
+           f"{report.g(m['landing_spread_mm']['action'], 3)} |" in md
+    assert f"only {report.g(100 * m['action_energy_in_span'], 2)}% of its energy" in md
     # ... and the figures of those runs, the same in both files: every spinbot and thrower
     # figure, each gridworld run's policy
     shown = sorted(page.src)
