@@ -1,5 +1,5 @@
-"""Memory estimates, checked against the machine before large arrays are allocated (every
-command that can be asked for more than the machine holds uses it)."""
+"""Memory and disk estimates, checked against the machine before the work starts (every
+command that can be asked for more memory or disk than the machine holds uses them)."""
 
 from __future__ import annotations
 
@@ -40,6 +40,30 @@ def check(needed: float, what: str, hint: str = "") -> None:
     if needed > FRACTION * have:
         raise InputError(f"{what} needs about {fmt_bytes(needed)} of memory; this machine has "
                          f"{fmt_bytes(have)} available" + (f" ({hint})" if hint else ""))
+
+
+def free_disk_bytes(path: str | os.PathLike) -> int | None:
+    """Bytes free to this user on the file system that holds ``path`` (or would hold it: the
+    nearest folder above it that exists); None where it cannot be read."""
+    import shutil
+    from pathlib import Path
+
+    p = Path(os.path.abspath(path))
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    try:
+        return shutil.disk_usage(p).free
+    except OSError:
+        return None
+
+
+def check_disk(needed: float, path: str | os.PathLike, what: str, hint: str = "") -> None:
+    """Refuse (InputError) work whose estimated output does not fit the free space where it
+    goes. Unknown free space (an unreadable file system) is not refused."""
+    free = free_disk_bytes(path)
+    if free is not None and needed > free:
+        raise InputError(f"{what} needs about {fmt_bytes(needed)} on disk; {path} has "
+                         f"{fmt_bytes(free)} free" + (f" ({hint})" if hint else ""))
 
 
 def peak_rss_bytes() -> int | None:

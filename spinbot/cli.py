@@ -183,11 +183,13 @@ def _generate_shards(a, gen, shard_cfg, progress: bool) -> int:
     return 0
 
 
-def _task_name(task: dict) -> str:
-    """A shard task by its file, in Ray's failure messages."""
-    if "entry" in task:
-        return task["entry"]["file"]
-    return Path(task.get("path", "?")).name
+def _task_name(task) -> str:
+    """A shard task (a ShardTask, or a dict naming a path) by its file, in Ray's failure
+    messages."""
+    name = getattr(task, "file", None) or getattr(task, "path", None)
+    if name is None and isinstance(task, dict):
+        name = task.get("path")
+    return Path(name or "?").name
 
 
 class _ray_mapper:
@@ -243,7 +245,7 @@ def _identify(a) -> int:
         raise InputError("--ray reads sharded datasets (a folder); this is a file")
     # the inputs first (cheap), then the output location, then the work
     if sharded:
-        shards.read_manifest(path)
+        shards.verify(path)  # rows, checksums, schema, seeds: damage is refused before fitting
     else:
         ds = dataset.read(path)
         test = dataset.read(a.test) if a.test is not None else None

@@ -9,6 +9,8 @@ In memory a :class:`Dataset` holds one row per sample: time, trajectory index an
   (``np.loadtxt`` skips them, so the homework layout stays exact).
 * ``.npz``: one named array per column plus ``meta`` (a JSON string).
 * ``.csv``: ``# meta: {json}`` comment line, a header row, one row per sample.
+* ``.parquet`` (read only; ``spinbot generate --shards`` writes them): the columns of
+  :mod:`spinbot.parquet`, units in the field metadata, the configuration in the file's.
 
 The desired trajectory (``q_des``, ``qd_des``: the controller's reference, recorded by
 ``spinbot generate``) is optional in every format: columns ``q_des1..3, qd_des1..3``.
@@ -19,6 +21,7 @@ from chunks without holding all samples in memory (see :func:`write_chunks`).
 
 from __future__ import annotations
 
+import io
 import itertools
 import json
 import os
@@ -62,8 +65,19 @@ class Dataset:
     qd_des: np.ndarray | None = None
 
     def __post_init__(self):
+        """Every field checked and made an array of its dtype (InputError otherwise)."""
         if (self.q_des is None) != (self.qd_des is None):
             raise InputError("a dataset has both q_des and qd_des or neither")
+        if not isinstance(self.meta, dict):
+            raise InputError(f"Dataset meta must be a dict, got {type(self.meta).__name__}")
+        n = None
+        for name in ("q", "qd", "qdd", "u", "q_des", "qd_des", "t", "traj"):
+            v = getattr(self, name)
+            if v is None:
+                continue
+            arr = _field(name, v, n)
+            n = arr.shape[0]
+            setattr(self, name, arr)
 
     def __len__(self) -> int:
         return int(self.q.shape[0])
@@ -128,6 +142,24 @@ class Dataset:
         return np.unique(self.traj)
 
 
+def _field(name: str, v, n: int | None) -> np.ndarray:
+    """One Dataset field as an array: ``traj`` int64 (N,), ``t`` float (N,), the others float
+    (N, 3); InputError naming the field otherwise."""
+    try:
+        arr = np.asarray(v)
+    except (ValueError, TypeError) as exc:
+        raise InputError(f"Dataset {name}: not an array ({exc})") from None
+    shape = "(N,)" if name in ("t", "traj") else "(N, 3)"
+    if arr.dtype.kind not in ("iu" if name == "traj" else "iuf"):
+        raise InputError(f"Dataset {name}: expected {'integers' if name == 'traj' else 'numbers'}"
+                         f", got {arr.dtype} values")
+    if (arr.ndim != 1) if name in ("t", "traj") else (arr.ndim != 2 or arr.shape[1] != 3):
+        raise InputError(f"Dataset {name}: expected shape {shape}, got {arr.shape}")
+    if n is not None and arr.shape[0] != n:
+        raise InputError(f"Dataset {name}: {arr.shape[0]} rows, the others have {n}")
+    return arr.astype(np.int64 if name == "traj" else float, copy=False)
+
+
 # ---------------------------------------------------------------- writing
 
 
@@ -184,16 +216,10 @@ def disk_estimate(ext: str, n_total: int) -> int:
 
 def check_space(path: Path, n_total: int) -> None:
     """InputError before any work if the target's file system cannot hold the dataset."""
-    import shutil
+    from robokit import memory
 
-    need = disk_estimate(check_format(path), n_total)
-    try:
-        free = shutil.disk_usage(path.parent).free
-    except OSError:
-        return
-    if need > free:
-        raise InputError(f"{path}: {n_total} samples need about {need / 2**30:.3g} GiB on disk "
-                         f"while written, {free / 2**30:.3g} GiB are free there")
+    memory.check_disk(disk_estimate(check_format(path), n_total), path.parent,
+                      f"{path}: {n_total} samples", "while written")
 
 
 def _peek(chunks: Iterable[Dataset]) -> tuple[Dataset | None, Iterator[Dataset]]:
@@ -284,13 +310,17 @@ def _write_csv(tmp: Path, n_total: int, chunks: Iterable[Dataset], meta_json: st
 # ---------------------------------------------------------------- reading
 
 
-def detect_format(path: Path) -> str:
-    """'.npz', '.csv' or '.txt', from the file's first bytes (the extension may lie)."""
-    with open(path, "rb") as fh:
-        head = fh.read(4096)
+def detect_format(path: Path, head: bytes | None = None) -> str:
+    """'.npz', '.parquet', '.csv' or '.txt', from the file's first bytes (the extension may
+    lie); ``head``: those bytes, if already read."""
+    if head is None:
+        with open(path, "rb") as fh:
+            head = fh.read(4096)
     if head.startswith(b"PK"):
         return ".npz"
-    if path.suffix.lower() == ".npz" or b"\x00" in head:
+    if head.startswith(b"PAR1"):
+        return ".parquet"
+    if path.suffix.lower() in (".npz", ".parquet") or b"\x00" in head:
         return "binary"  # not a zip archive, and no text dataset holds NUL bytes
     text = head.decode("ascii", errors="replace")
     first = next((ln for ln in text.splitlines() if ln.strip()), "")
@@ -299,27 +329,47 @@ def detect_format(path: Path) -> str:
     return ".txt"
 
 
+def _source(path: Path) -> Path | bytes:
+    """The path of a regular file, or the bytes of anything else (a pipe such as ``<(cat f)``,
+    a FIFO, a device), read once: it cannot be read twice."""
+    import stat
+
+    if stat.S_ISREG(path.stat().st_mode):
+        return path
+    with open(path, "rb") as fh:
+        return fh.read()
+
+
+def _open_text(src: Path | bytes):
+    if isinstance(src, bytes):
+        return io.TextIOWrapper(io.BytesIO(src), encoding="ascii", errors="replace")
+    return open(src, encoding="ascii", errors="replace")  # noqa: SIM115 - the caller's with
+
+
 def read(path: str | os.PathLike, *, min_samples: int = MIN_SAMPLES) -> Dataset:
-    """Read a dataset in any of the formats; raise InputError naming the file and problem."""
+    """Read a dataset in any of the formats (a Parquet file too: a shard of a sharded
+    dataset, or one from elsewhere with the same columns); raise InputError naming the file
+    and problem. A pipe or FIFO is read once, into memory."""
     path = Path(path)
     if not path.exists():
         raise InputError(f"{path}: no such file")
     if path.is_dir():
         raise InputError(f"{path}: is a folder, expected a dataset file")
     try:
-        fmt = detect_format(path)
+        src = _source(path)
+        fmt = detect_format(path, src[:4096] if isinstance(src, bytes) else None)
     except OSError as exc:
         raise InputError(f"cannot read {path}: {os_reason(exc)}") from exc
     if fmt == "binary":
-        raise InputError(f"{path}: not a dataset (an .npz must be a zip archive; .txt and .csv "
-                         "are text)")
+        raise InputError(f"{path}: not a dataset (an .npz must be a zip archive, a .parquet a "
+                         "Parquet file; .txt and .csv are text)")
     try:
-        if fmt == ".npz":
-            ds = _read_npz(path)
-        elif fmt == ".csv":
-            ds = _read_csv(path)
+        if fmt == ".parquet":
+            from spinbot import parquet
+
+            ds = parquet.read(src, where=str(path))
         else:
-            ds = _read_txt(path)
+            ds = {".npz": _read_npz, ".csv": _read_csv, ".txt": _read_txt}[fmt](path, src)
     except InputError:
         raise
     except OSError as exc:
@@ -349,9 +399,9 @@ def _first_line(exc: Exception) -> str:
     return text
 
 
-def _read_txt(path: Path) -> Dataset:
+def _read_txt(path: Path, src: Path | bytes) -> Dataset:
     rows, desired = [], {}
-    with open(path, encoding="ascii", errors="replace") as fh:
+    with _open_text(src) as fh:
         for lineno, line in enumerate(fh, 1):
             stripped = line.strip()
             if stripped.startswith("#"):
@@ -442,8 +492,8 @@ def _assemble(path: Path, cols: dict[str, np.ndarray], meta: dict) -> Dataset:
                                 meta=meta, desired=des)
 
 
-def _read_npz(path: Path) -> Dataset:
-    with np.load(path, allow_pickle=False) as z:
+def _read_npz(path: Path, src: Path | bytes) -> Dataset:
+    with np.load(io.BytesIO(src) if isinstance(src, bytes) else src, allow_pickle=False) as z:
         missing = [c for c in COLUMNS if c not in z.files]
         if missing:
             raise InputError(f"{path}: missing columns {', '.join(missing)}")
@@ -458,9 +508,9 @@ def _read_npz(path: Path) -> Dataset:
     return _assemble(path, cols, meta)
 
 
-def _read_csv(path: Path) -> Dataset:
+def _read_csv(path: Path, src: Path | bytes) -> Dataset:
     meta = {}
-    with open(path, encoding="ascii", errors="replace") as fh:
+    with _open_text(src) as fh:
         first = fh.readline()
         if first.startswith("# meta:"):
             meta = _meta(path, first[len("# meta:") :])
