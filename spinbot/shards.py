@@ -174,14 +174,14 @@ def _preflight(out: Path, gen, shards: list[dict]) -> None:
     from spinbot.generation import check_feasible, trajectory_limits
     from spinbot.model import build_model, read_params
 
-    todo = [s for s in shards if not (out / s["file"]).exists()]
-    need = sum(s["rows"] for s in todo) * 20 * BYTES_PER_VALUE
-    memory.check_disk(need, out, f"{sum(s['rows'] for s in todo)} samples in Parquet shards",
-                      "fewer --samples or --trajectories, or another --out")
     model = build_model(gen.overrides, scene=False)
     widest = max(s["trajectories"][1] - s["trajectories"][0] for s in shards)
     check_feasible(dataclasses.replace(gen, trajectories=widest), model, read_params(model))
     trajectory_limits(model, gen.margin)
+    todo = [s for s in shards if not (out / s["file"]).exists()]
+    need = sum(s["rows"] for s in todo) * 20 * BYTES_PER_VALUE
+    memory.check_disk(need, out, f"{sum(s['rows'] for s in todo)} samples in Parquet shards",
+                      "fewer --samples or --trajectories, or another --out")
 
 
 def _fresh(out: Path, resume: bool) -> bool:
@@ -268,7 +268,6 @@ def _generate_into(out: Path, gen, shard_cfg: ShardConfig, shards: list[dict], m
                    fresh: bool, mapper, threads, progress) -> dict:
     from robokit.atomic import write_json
 
-    shutil.rmtree(out / STAGING, ignore_errors=True)  # a shard a killed worker was writing
     old = None
     if fresh:
         for p in (out / META_DIR).iterdir():  # ours, from a run stopped before its manifest
@@ -294,6 +293,7 @@ def _generate_into(out: Path, gen, shard_cfg: ShardConfig, shards: list[dict], m
                 rows=entry["rows"], seed=entry["seed"], generator=gen,
                 compression=shard_cfg.compression, record=mf.shard_record(man, k),
                 threads=gen.threads if threads is None else threads))
+    shutil.rmtree(out / STAGING, ignore_errors=True)  # a shard a killed worker was writing
     made = (mapper or (lambda f, xs: _local_map(f, xs, progress)))(make_shard, todo)
     for entry in made:
         done[entry["file"]] = entry
