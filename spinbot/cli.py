@@ -91,7 +91,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--out", required=True, type=Path,
                    help="output: a file, format from the extension (.txt homework layout, .npz, "
                         ".csv), or with --shards / --shard-samples / --resume a folder of "
-                        "Parquet shards and manifest.json")
+                        "Parquet shards that any Parquet reader opens (provenance and checksums "
+                        "in DIR/__spinbot__/manifest.json)")
     add_options(g, GenerateConfig)
     add_options(g.add_argument_group("model (MjSpec overrides)"), ModelOverrides)
     shards = g.add_argument_group("sharded datasets")

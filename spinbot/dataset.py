@@ -73,7 +73,7 @@ class Dataset:
         n = None
         for name in ("q", "qd", "qdd", "u", "q_des", "qd_des", "t", "traj"):
             v = getattr(self, name)
-            if v is None:
+            if v is None and name in ("q_des", "qd_des"):
                 continue
             arr = _field(name, v, n)
             n = arr.shape[0]

@@ -148,7 +148,7 @@ def test_sharded_generate_and_identify_cli(tmp_path):
     assert "2 Parquet shards" in r.stdout
     res = json.loads(run_cli("spinbot", "identify", str(out), "--json", check=True).stdout)
     assert res["n_samples"] == 800 and abs(res["m2"] - 1.5) < 1e-6
-    assert res["test"] == "held-out shards: shards/shard-00001.parquet"
+    assert res["test"] == "held-out shards: shard-00001.parquet"
     _bad(run_cli("spinbot", "generate", "--out", str(out), "--samples", "200",
                  "--trajectories", "4", "--shards", "2", "--seed", "1"), "--resume")
     r = run_cli("spinbot", "generate", "--out", str(out), "--samples", "200", "--trajectories",

@@ -133,6 +133,104 @@ def test_dataset_too_big_for_the_disk_is_refused_before_work(tmp_path):
         raise AssertionError("no chunk may be produced")
         yield
 
-    with pytest.raises(InputError, match="GiB on disk"):
+    with pytest.raises(InputError, match="PiB on disk"):
         dataset.write_chunks(tmp_path / "big.npz", 10**15, never(), {})
     assert list(tmp_path.iterdir()) == []
+
+
+def _good(n=4):
+    z = np.zeros((n, 3))
+    return {"t": np.arange(n) * 0.002, "traj": np.zeros(n, dtype=np.int64), "q": z, "qd": z,
+            "qdd": z, "u": z}
+
+
+@pytest.mark.parametrize("field,value,words", [
+    ("q", np.zeros((4, 2)), "q: expected shape (N, 3)"),
+    ("u", np.zeros(4), "u: expected shape (N, 3)"),
+    ("qd", np.zeros((5, 3)), "qd: 5 rows, the others have 4"),
+    ("t", np.zeros((4, 1)), "t: expected shape (N,)"),
+    ("traj", np.zeros(4), "traj: expected integers, got float64"),
+    ("traj", np.zeros(3, dtype=int), "traj: 3 rows"),
+    ("qdd", np.full((4, 3), "x"), "qdd: expected numbers"),
+    ("q", [[1, 2, 3], [1, 2]], "q: not an array"),
+    ("q", None, "q: expected numbers"),
+    ("meta", "abc", "meta must be a dict"),
+    ("q_des", np.zeros((4, 3)), "both q_des and qd_des"),
+])
+def test_a_dataset_with_wrong_shapes_or_types_is_refused_at_the_boundary(field, value, words):
+    with pytest.raises(InputError, match=words.replace("(", r"\(").replace(")", r"\)")):
+        dataset.Dataset(**(_good() | {field: value}))
+
+
+def test_a_dataset_keeps_its_arrays_and_casts_integers():
+    ds = dataset.Dataset(**(_good() | {"q": np.ones((4, 3), dtype=np.int32),
+                                       "traj": np.zeros(4, dtype=np.int32)}))
+    assert ds.q.dtype == float and ds.traj.dtype == np.int64
+    arrays = _good()
+    assert dataset.Dataset(**arrays).u is arrays["u"]  # no copy of float64 arrays
+
+
+def _through_fifo(tmp_path, src):
+    """A FIFO fed with ``src``'s bytes (what a shell's ``<(cat src)`` is): readable once."""
+    import os
+    import threading
+
+    fifo = tmp_path / f"fifo{src.suffix}"
+    os.mkfifo(fifo)
+
+    def feed():
+        with open(fifo, "wb") as fh:
+            fh.write(src.read_bytes())
+
+    threading.Thread(target=feed, daemon=True).start()
+    return fifo
+
+
+@pytest.mark.parametrize("ext", [".csv", ".txt", ".npz"])
+def test_a_pipe_is_read_once(tmp_path, ext):
+    ds = generate_dataset(GenerateConfig(samples=50, trajectories=2, seed=2))
+    path = dataset.write(tmp_path / f"d{ext}", ds)
+    back = dataset.read(_through_fifo(tmp_path, path))
+    np.testing.assert_allclose(back.signals, dataset.read(path).signals)
+
+
+def test_identify_reads_a_pipe_and_a_parquet_pipe(tmp_path, in_process):
+    from spinbot import shards
+    from spinbot.shards import ShardConfig
+
+    ds = generate_dataset(GenerateConfig(samples=100, trajectories=2, seed=2))
+    csv = dataset.write(tmp_path / "good.csv", ds)
+    rc, out, err = in_process("spinbot", "identify", _through_fifo(tmp_path, csv))
+    assert rc == 0, err
+    assert "200 samples" in out
+    folder = tmp_path / "ds"
+    shards.generate_shards(folder, GenerateConfig(samples=100, trajectories=2, seed=2),
+                           ShardConfig(shards=1))
+    pq_path = tmp_path / "one.parquet"
+    pq_path.write_bytes((folder / "shard-00000.parquet").read_bytes())
+    back = dataset.read(_through_fifo(tmp_path / "ds", pq_path))
+    assert len(back) == 200 and back.meta["log_dt"] == 0.002
+
+
+def test_a_parquet_file_from_elsewhere_is_read_with_its_own_types(tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    ds = generate_dataset(GenerateConfig(samples=50, trajectories=2, seed=2))
+    cols = {"t": ds.t.astype(np.float32), "traj": ds.traj.astype(np.int32)}
+    cols |= {name: ds.signals[:, k] for k, name in enumerate(dataset.SIGNALS)}
+    pq.write_table(pa.table(cols), tmp_path / "mine.parquet")
+    back = dataset.read(tmp_path / "mine.parquet")
+    np.testing.assert_array_equal(back.signals, ds.signals)
+    assert back.traj.dtype == np.int64 and not back.has_desired
+    cols["q1"] = pa.array([None] * len(ds), pa.float64())
+    pq.write_table(pa.table(cols), tmp_path / "nulls.parquet")
+    with pytest.raises(InputError, match="null values in column q1"):
+        dataset.read(tmp_path / "nulls.parquet")
+    del cols["q1"]
+    pq.write_table(pa.table(cols), tmp_path / "less.parquet")
+    with pytest.raises(InputError, match="missing columns q1"):
+        dataset.read(tmp_path / "less.parquet")
+    (tmp_path / "bad.parquet").write_bytes(b"PAR1 and then nothing")
+    with pytest.raises(InputError, match="not a readable Parquet file"):
+        dataset.read(tmp_path / "bad.parquet")
