@@ -46,8 +46,8 @@ FORMAT = mf.FORMAT
 ROW_GROUP = 1 << 18
 #: where a shard is written before it is renamed into place (inside META_DIR)
 STAGING = f"{META_DIR}/staging"
-#: bytes on disk per sample and column (float64, plus Parquet's pages and statistics)
-BYTES_PER_VALUE = 8.4
+#: bytes on disk per sample and column, an upper estimate (measured: 9.1 uncompressed, 8.4 zstd)
+BYTES_PER_VALUE = 9.5
 
 read_manifest = mf.read
 verify = mf.verify
