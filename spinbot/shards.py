@@ -158,13 +158,21 @@ def _local_map(fn, items, progress: bool = False):
     return [fn(x) for x in items]
 
 
+@contextlib.contextmanager
 def _lock(out: Path):
-    """The folder's lock (inside __spinbot__/): one generation at a time."""
+    """The folder's lock (inside __spinbot__/): one generation at a time. The lock file is
+    removed by its holder only (a refused second generation leaves the holder's file)."""
     from robokit.runfolder import exclusive_lock
 
     (out / META_DIR).mkdir(parents=True, exist_ok=True)
-    return exclusive_lock(out / META_DIR / "lock", f"{out}: another generation is writing "
-                          "this folder now; wait for it to finish")
+    path = out / META_DIR / "lock"
+    with exclusive_lock(path, f"{out}: another generation is writing this folder now; wait for "
+                        "it to finish", remove=False):
+        try:
+            yield
+        finally:
+            with contextlib.suppress(OSError):
+                path.unlink()
 
 
 def _preflight(out: Path, gen, shards: list[dict]) -> None:

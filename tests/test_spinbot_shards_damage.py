@@ -263,3 +263,53 @@ def test_a_killed_workers_staged_file_does_not_survive_resume(good, tmp_path):
         "__spinbot__", "__spinbot__/manifest.json", "shard-00000.parquet", "shard-00001.parquet"]
     assert _snapshot(ds) == {k: v for k, v in _snapshot(good[0]).items()} | {
         "__spinbot__/manifest.json": (ds / MANIFEST).read_bytes()}
+
+
+def test_stopped_before_any_shard_is_whole_leaves_nothing(tmp_path):
+    ds = tmp_path / "ds"
+
+    def stopped(fn, tasks):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        shards.generate_shards(ds, GEN, ShardConfig(shards=2), mapper=stopped)
+    assert not ds.exists()
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(KeyboardInterrupt):
+        shards.generate_shards(tmp_path / "empty", GEN, ShardConfig(shards=2), mapper=stopped)
+    assert list((tmp_path / "empty").iterdir()) == []  # the user's folder stays, empty
+
+
+def test_a_generation_in_progress_is_refused_and_untouched(good, tmp_path):
+    from robokit.runfolder import exclusive_lock
+
+    ds = tmp_path / "ds"
+    (ds / "__spinbot__").mkdir(parents=True)
+    shutil.copy(good[0] / "shard-00000.parquet", ds / "shard-00000.parquet")
+    (ds / "__spinbot__/manifest.json").write_text("{}")
+    with exclusive_lock(ds / "__spinbot__/lock", "busy", remove=False):
+        before = _snapshot(ds)
+        with pytest.raises(Exception, match="another generation is writing"):
+            shards.generate_shards(ds, GEN, ShardConfig(shards=2, resume=True))
+        assert _snapshot(ds) == before
+
+
+@pytest.mark.parametrize("kwargs,words", [
+    ({"shards": 0}, "shards"), ({"shards": True}, "shards"), ({"shards": 2.5}, "shards"),
+    ({"shards": 100_001}, "shards"), ({"shard_samples": 0}, "shard-samples"),
+    ({"shards": 2, "shard_samples": 100}, "not both"),
+])
+def test_shard_options_are_bounded(kwargs, words):
+    from robokit.errors import InputError
+
+    with pytest.raises(InputError, match=words):
+        ShardConfig(**kwargs)
+
+
+@pytest.mark.parametrize("args", [(None, ShardConfig()), (GEN, None), (GEN, {"shards": 2})])
+def test_generate_shards_checks_its_arguments(tmp_path, args):
+    from robokit.errors import InputError
+
+    with pytest.raises(InputError, match="GenerateConfig and a ShardConfig"):
+        shards.generate_shards(tmp_path / "ds", *args)
+    assert not (tmp_path / "ds").exists()
