@@ -233,7 +233,10 @@ def verify(out: str | os.PathLike) -> dict:
         except Exception as exc:  # noqa: BLE001 - checksum matched, so this is a foreign file
             raise InputError(f"{path}: not a readable Parquet shard ({exc})") from None
         sch = md.schema.to_arrow_schema()
-        parquet.check_schema(sch, str(path), exact=True)
+        written = parquet.schema(parquet.check_schema(sch, str(path), exact=True)).names
+        if sch.names != written:
+            raise InputError(f"{path}: columns {', '.join(sch.names)}, expected "
+                             f"{', '.join(written)}")
         if names is None:
             names = sch.names
         if sch.names != names:

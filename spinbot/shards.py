@@ -250,10 +250,13 @@ def generate_shards(out: str | os.PathLike, gen, shard_cfg: ShardConfig, *,
 
 
 def _refused(exc: BaseException) -> bool:
-    """An error that the same command meets again (not an interruption or a cluster failure)."""
+    """An error that the same command meets again: the project's own (bad input, a numerical
+    failure), not an interruption or a cluster's failure (after which --resume goes on)."""
+    from robokit import errors
     from robokit.cluster import TaskFailed
 
-    return isinstance(exc, InputError) and not isinstance(exc, TaskFailed)
+    cluster = (TaskFailed, getattr(errors, "ClusterError", TaskFailed))
+    return isinstance(exc, errors.RobokitError) and not isinstance(exc, cluster)
 
 
 def _any_whole(out: Path, shards: list[dict]) -> bool:

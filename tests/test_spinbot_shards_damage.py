@@ -119,6 +119,10 @@ IDENTIFY_CASES = [
     ("int32 q1, resealed", lambda d, o: _int32_q1(d), True, "column q1 holds int32"),
     ("string t, resealed", lambda d, o: _string_t(d), True, "column t holds string"),
     ("list column, resealed", lambda d, o: _list_q2(d), True, "column q2 holds list"),
+    ("extra column, resealed", lambda d, o: _write(d, _table(d).append_column("x", pa.array(
+        [1.0] * 200))), True, "expected t, traj"),
+    ("columns reordered, resealed", lambda d, o: _write(d, _table(d).select(
+        ["traj", "t", *_table(d).column_names[2:]])), True, "expected t, traj"),
     ("not Parquet, resealed", lambda d, o: (d / "shard-00001.parquet").write_bytes(b"x" * 99),
      True, "not a readable Parquet shard"),
     ("missing shard", lambda d, o: (d / "shard-00001.parquet").unlink(), False, "missing shard"),
