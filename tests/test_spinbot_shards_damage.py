@@ -317,3 +317,50 @@ def test_generate_shards_checks_its_arguments(tmp_path, args):
     with pytest.raises(InputError, match="GenerateConfig and a ShardConfig"):
         shards.generate_shards(tmp_path / "ds", *args)
     assert not (tmp_path / "ds").exists()
+
+
+def _paths(obj, prefix=()):
+    """Every key path of a JSON object (lists by index)."""
+    items = obj.items() if isinstance(obj, dict) else enumerate(obj) if isinstance(obj, list) \
+        else []
+    for k, v in items:
+        yield (*prefix, k)
+        yield from _paths(v, (*prefix, k))
+
+
+def test_any_edit_of_the_manifest_is_refused_in_one_line_never_an_internal_error(good, tmp_path):
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    from robokit.errors import InputError
+
+    out, _ = good
+    man = _manifest(out)
+    paths = list(_paths(man))
+    json_values = st.recursive(
+        st.none() | st.booleans() | st.integers(-2**70, 2**70) | st.floats(allow_nan=False)
+        | st.text(max_size=8), lambda inner: st.lists(inner, max_size=3)
+        | st.dictionaries(st.text(max_size=5), inner, max_size=3), max_leaves=6)
+    ds = tmp_path / "ds"
+    shutil.copytree(out, ds)
+
+    @settings(max_examples=150, deadline=None, suppress_health_check=list(HealthCheck))
+    @given(st.sampled_from(paths), json_values, st.booleans())
+    def edit(path, value, delete):
+        edited = json.loads(json.dumps(man))
+        node = edited
+        for k in path[:-1]:
+            node = node[k]
+        if delete:
+            del node[path[-1]]
+        else:
+            node[path[-1]] = value
+        (ds / MANIFEST).write_text(json.dumps(edited))
+        try:
+            shards.verify(ds)
+        except InputError as exc:
+            assert "\n" not in str(exc)
+        else:  # accepted: only edits that change nothing verify checks
+            assert edited["complete"] is True
+
+    edit()
