@@ -110,7 +110,10 @@ class Dataset:
     @classmethod
     def from_signals(cls, sig: np.ndarray, t=None, traj=None, meta=None,
                      desired: np.ndarray | None = None) -> Dataset:
-        sig = np.asarray(sig, dtype=float)
+        """From (N, 12) signals in the order of SIGNALS and (N, 6) desired [q_des, qd_des]."""
+        sig = _matrix("signals", sig, len(SIGNALS))
+        if desired is not None:
+            desired = _matrix("desired", desired, len(DESIRED))
         n = sig.shape[0]
         if t is None:
             dt = float((meta or {}).get("log_dt", 0.002))
@@ -139,6 +142,18 @@ class Dataset:
 
     def trajectories(self) -> np.ndarray:
         return np.unique(self.traj)
+
+
+def _matrix(name: str, v, width: int) -> np.ndarray:
+    """An (N, width) float array, or InputError naming it."""
+    try:
+        arr = np.asarray(v)
+    except (ValueError, TypeError) as exc:
+        raise InputError(f"Dataset {name}: not an array ({exc})") from None
+    if arr.dtype.kind not in "iuf" or arr.ndim != 2 or arr.shape[1] != width:
+        raise InputError(f"Dataset {name}: expected an (N, {width}) array of numbers, got "
+                         f"shape {arr.shape} of {arr.dtype}")
+    return arr.astype(float, copy=False)
 
 
 def _field(name: str, v, n: int | None) -> np.ndarray:

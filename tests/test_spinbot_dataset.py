@@ -162,6 +162,18 @@ def test_a_dataset_with_wrong_shapes_or_types_is_refused_at_the_boundary(field, 
         dataset.Dataset(**(_good() | {field: value}))
 
 
+@pytest.mark.parametrize("sig,desired,words", [
+    (np.zeros(12), None, r"signals: expected an \(N, 12\) array"),
+    (np.zeros((4, 11)), None, "shape \\(4, 11\\)"),
+    (np.full((4, 12), "a"), None, "<U1"),
+    (np.zeros((4, 12)), np.zeros((4, 3)), r"desired: expected an \(N, 6\)"),
+    (np.zeros((4, 12)), np.zeros((3, 6)), "q_des: 3 rows"),
+])
+def test_from_signals_checks_its_arrays(sig, desired, words):
+    with pytest.raises(InputError, match=words):
+        dataset.Dataset.from_signals(sig, desired=desired)
+
+
 def test_a_dataset_keeps_its_arrays_and_casts_integers():
     ds = dataset.Dataset(**(_good() | {"q": np.ones((4, 3), dtype=np.int32),
                                        "traj": np.zeros(4, dtype=np.int32)}))
