@@ -46,10 +46,10 @@ def shard_name(k: int) -> str:
     return f"shard-{k:05d}.parquet"
 
 
-def shard_seed(seed: int, k: int, n: int) -> int:
-    """The seed of shard k of n: ``SeedSequence(seed).spawn(n)[k]``, first 63 bits."""
-    child = np.random.SeedSequence(seed).spawn(n)[k]
-    return int(child.generate_state(1, np.uint64)[0] >> np.uint64(1))
+def shard_seeds(seed: int, n: int) -> list[int]:
+    """The seeds of n shards: ``SeedSequence(seed).spawn(n)[k]``, first 63 bits."""
+    return [int(child.generate_state(1, np.uint64)[0] >> np.uint64(1))
+            for child in np.random.SeedSequence(seed).spawn(n)]
 
 
 def plan(gen, shard_cfg) -> list[dict]:
@@ -68,9 +68,10 @@ def plan(gen, shard_cfg) -> list[dict]:
                              f"--shard-samples {size}, more than {MAX_SHARDS}; give a larger "
                              "--shard-samples or fewer trajectories")
     bounds = [k * trajs // n for k in range(n + 1)]
+    seeds = shard_seeds(gen.seed, n)
     return [{"file": shard_name(k), "trajectories": [bounds[k], bounds[k + 1]],
              "rows": (bounds[k + 1] - bounds[k]) * samples,
-             "seed": shard_seed(gen.seed, k, n)} for k in range(n)]
+             "seed": seeds[k]} for k in range(n)]
 
 
 def build(gen, shard_cfg, shards: list[dict]) -> dict:
@@ -167,7 +168,8 @@ def _check_shape(man: dict, path: Path) -> None:
     shards = man.get("shards")
     if not (isinstance(shards, list) and shards and all(isinstance(s, dict) for s in shards)):
         bad(f"shards must be a non-empty list of objects, got {_short(shards)}")
-    lo, n, spt = 0, len(shards), man["samples_per_trajectory"]
+    lo, spt = 0, man["samples_per_trajectory"]
+    seeds = shard_seeds(gen["seed"], len(shards)) if len(shards) <= MAX_SHARDS else []
     for k, s in enumerate(shards):
         r = s.get("trajectories")
         if s.get("file") != shard_name(k):
@@ -177,7 +179,7 @@ def _check_shape(man: dict, path: Path) -> None:
             bad(f"{shard_name(k)}: trajectories must be [{lo}, hi) with hi > {lo}, got {_short(r)}")
         if s.get("rows") != (r[1] - r[0]) * spt or not is_int(s.get("rows")):
             bad(f"{shard_name(k)}: rows must be {(r[1] - r[0]) * spt}, got {_short(s.get('rows'))}")
-        if s.get("seed") != shard_seed(gen["seed"], k, n):
+        if k >= len(seeds) or s.get("seed") != seeds[k]:
             bad(f"{shard_name(k)}: seed {_short(s.get('seed'))} is not shard {k}'s of seed "
                 f"{gen['seed']}")
         if man["complete"] or "sha256" in s:
