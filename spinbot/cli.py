@@ -19,6 +19,8 @@ from robokit.config import add_options, from_args, option
 from robokit.errors import InputError
 
 PROG = "spinbot"
+#: done, but IV stopped at its iteration cap before its tolerance (docs/errors.md)
+EXIT_NOT_CONVERGED = 3
 
 
 @dataclass(frozen=True)
@@ -264,15 +266,19 @@ def _identify(a) -> int:
         print(dumps(result))
     else:
         _print_fit(result)
+    if result.get("info", {}).get("converged") is False:
+        print(f"{PROG}: warning: IV did not converge in {cfg.iv_iterations} iterations "
+              "(status 3)", file=sys.stderr)
+        return EXIT_NOT_CONVERGED
     return 0
 
 
 def _identify_shards(path: Path, cfg, test, mapper):
     import dataclasses
 
-    from spinbot import shards
+    from spinbot.identification.streaming import fit_shards
 
-    whole, _, test_rmse, test_files = shards.fit_shards(path, cfg, test=test, mapper=mapper)
+    whole, _, test_rmse, test_files = fit_shards(path, cfg, test=test, mapper=mapper)
     if test_rmse is not None:
         whole = dataclasses.replace(whole, test_rmse=test_rmse)
     result = whole.to_dict()
@@ -306,6 +312,11 @@ def _print_fit(r: dict) -> None:
     print(f"  m1 = {r['m1']:.6g} kg, m2 = {r['m2']:.6g} kg, g = {_num(r['g'], '.6g')} +- "
           f"{_num(r['g_stderr'], '.2g')} m/s^2")
     print("  RMSE per joint [N, N m, N]: " + ", ".join(f"{x:.4g}" for x in r["rmse"]))
+    if r.get("noise_std") is not None:
+        se = r["se"] + (f", {r['hac_lags']} lags" if r.get("hac_lags") is not None else "")
+        print("  residual std per joint [N, N m, N]: "
+              + ", ".join(f"{x:.4g}" for x in r["noise_std"])
+              + f" (weights {r['weights']}, standard errors {se})")
     if "test_rmse" in r:
         print(f"  held-out RMSE ({r['test']}): "
               + ", ".join(_num(x, ".4g") for x in r["test_rmse"]))
@@ -319,8 +330,8 @@ def _print_fit(r: dict) -> None:
         print(f"  verdict: {v}")
     for s in r.get("term_support", []):
         mark = "supported" if s["supported"] else "not supported"
-        print(f"  term {s['term']:<8} max|t| {s['max_abs_t']:8.3g}  held-out RMSE "
-              + ", ".join(f"{x:.3g}" for x in s["test_rmse"]) + f"  -> {mark}")
+        print(f"  term {s['term']:<8} Wald {s['wald']:9.3g} (p {s['p_value']:.2g})  held-out "
+              "RMSE " + ", ".join(f"{x:.3g}" for x in s["test_rmse"]) + f"  -> {mark}")
     if "figures" in r:
         print("  figures: " + ", ".join(r["figures"]))
 

@@ -8,7 +8,7 @@ import numpy as np
 
 from robokit.plotting import save, subplots
 from spinbot.dataset import Dataset
-from spinbot.identify import Fit
+from spinbot.identification.result import Fit
 
 UNITS = ("N", "N m", "N")
 
@@ -51,13 +51,15 @@ def identification_figures(ds: Dataset, cfg, f: Fit, out_dir: str | Path,
     """The figures of one identification (``spinbot identify --plot``): per joint, the rigid,
     friction and full least-squares models and the configured one (``f``), on the data as
     ``cfg`` (an IdentifyConfig) prepares it. Returns (figure paths, {model: fit record})."""
-    from spinbot import identify
+    from spinbot.identification.lsq import fit
+    from spinbot.identification.signals import differentiate
 
     if cfg.differentiate == "savgol":
-        ds = identify.differentiate(ds, cfg.savgol_window, cfg.savgol_order)
+        ds = differentiate(ds, cfg.savgol_window, cfg.savgol_order)
     label = f.model if f.method == "ls" else f"{f.model} ({f.method})"
     fits = {}
     for name in dict.fromkeys(("rigid", "friction", "full", label)):
-        fits[name] = f if name == label else identify.fit(ds, name, coulomb_deadband=cfg.deadband)
+        fits[name] = f if name == label else fit(ds, name, coulomb_deadband=cfg.deadband,
+                                                    weights=cfg.weights)
     figures = plot_joints(ds, fits, out_dir, title=title)
     return figures, {name: fit.to_dict() for name, fit in fits.items()}

@@ -15,9 +15,12 @@ def test_course_dataset_theta(course_data):
     assert f.g == pytest.approx(9.5739573, abs=1e-6)
     np.testing.assert_allclose(f.rmse, [0.23, 12.4, 5.9], rtol=0.05)
     assert any("negative" in v for v in f.verdicts)
-    # g = 9.574 +- 3.6: 0.1 standard errors from 9.81, so not "far": poorly determined
-    assert any("poorly determined" in v for v in f.verdicts)
-    assert not any("far from" in v for v in f.verdicts)
+    # g depends on joint 1 alone, u1 = (m1 + m2)(qdd1 + g): from that joint's own residual
+    # (0.23 N, not the 12.4 N m of joint 2) s.e.(g) = 0.104, and 9.574 is 2.3 of them below 9.81
+    np.testing.assert_allclose(f.noise_std, [0.2304, 12.38, 5.902], rtol=1e-3)
+    assert f.g_stderr == pytest.approx(0.104, abs=5e-4)
+    assert any("2.3 standard errors below 9.81" in v and "inconsistent" in v for v in f.verdicts)
+    assert not any("poorly determined" in v or "far from" in v for v in f.verdicts)
 
 
 def test_course_dataset_rotor_term_supported(course_data):
@@ -142,8 +145,15 @@ def test_least_squares_equals_lstsq_on_stacked_data():
     resid = y - Phi @ theta
     np.testing.assert_allclose(f.rmse, np.sqrt(np.mean(resid.reshape(-1, 3) ** 2, axis=0)),
                                rtol=1e-10)
-    cov = resid @ resid / (len(y) - len(theta)) * np.linalg.inv(Phi.T @ Phi)
-    np.testing.assert_allclose(f.stderr, np.sqrt(np.diag(cov)), rtol=1e-8)
+    # the sandwich with one noise variance per joint, written out on the stacked rows
+    r = resid.reshape(-1, 3)
+    inv = np.linalg.inv(Phi.T @ Phi)
+    X = Phi.reshape(-1, 3, len(theta))
+    lev = [np.trace(inv @ X[:, j].T @ X[:, j]) for j in range(3)]
+    sigma2 = np.sum(r**2, axis=0) / (len(r) - np.array(lev))
+    meat = sum(sigma2[j] * X[:, j].T @ X[:, j] for j in range(3))
+    np.testing.assert_allclose(f.stderr, np.sqrt(np.diag(inv @ meat @ inv)), rtol=1e-8)
+    np.testing.assert_allclose(f.noise_std, np.sqrt(sigma2), rtol=1e-8)
 
 
 def test_streamed_chunks_equal_in_memory_fit():
