@@ -212,7 +212,7 @@ def _chunks(ds) -> Iterable[Dataset]:
 
 def fit(ds: Dataset | Iterable[Dataset], model: str | Sequence[str] = "rigid", *,
         coulomb_deadband: float = 0.0, weights: str = "ols", se: str = "iid",
-        hac_lags: int | None = None) -> Fit:
+        hac_lags: int | None = None, warn: bool = True) -> Fit:
     """Least-squares fit of a model ('rigid', 'friction', 'full' or a term list) to a dataset
     or to an iterable of dataset chunks (streamed: memory does not grow with the data).
 
@@ -225,6 +225,7 @@ def fit(ds: Dataset | Iterable[Dataset], model: str | Sequence[str] = "rigid", *
       weights: 'ols' (the homework's estimate) or 'joint' (feasible GLS).
       se: 'iid' or 'hac' (Newey-West; needs a Dataset in memory); hac_lags: its lags
         (default: Newey-West's rule, floor(4 (n/100)^(2/9)) for n samples per trajectory).
+      warn: add the errors-in-variables warning when qd, qdd look derived from noisy positions.
     """
     from spinbot.identification.signals import noise_warnings
 
@@ -238,7 +239,7 @@ def fit(ds: Dataset | Iterable[Dataset], model: str | Sequence[str] = "rigid", *
         if not isinstance(ds, Dataset):
             raise InputError("--se hac needs the dataset in memory (a file, not chunks or shards)")
         f = hac(f, ds, acc, hac_lags)
-    if isinstance(ds, Dataset):
+    if warn and isinstance(ds, Dataset):
         extra = noise_warnings(ds, f)
         if extra:
             f = finish(f, extra)

@@ -33,24 +33,43 @@ from spinbot.identification.terms import TERM_TABLE, TERMS
 ALPHA, MIN_GAIN, MIN_EFFECT = 0.01, 0.05, 0.002
 
 
-def parallel_filter(ds: Dataset) -> Dataset:
-    """``ds`` with its torques smoothed like its derived qd, qdd (Savitzky-Golay smoothing of
-    the same window and order, trajectory by trajectory), when they were derived; else ``ds``."""
-    from scipy.signal import savgol_filter
+def torque_filter(window: int, order: int, dt: float) -> np.ndarray:
+    """The filter the Savitzky-Golay second derivative applies to the accelerations of a log
+    whose torques are held over each period (zero-order hold, as ``spinbot generate`` logs):
+    the derivative kernel c2 factors exactly as c2 = d2 * s2 with d2 = [1, -2, 1] / dt^2, and
+    d2 q at t_k is (a_{k-1} + a_k) / 2 for piecewise-constant accelerations a_k. So the torques
+    that match the derived qdd are s2 * (u_{k-1} + u_k) / 2: that kernel, length window."""
+    from scipy.signal import savgol_coeffs
 
-    from spinbot.identification.signals import derived_from_positions
+    c2 = savgol_coeffs(window, order, deriv=2, delta=dt, use="conv")
+    s2, rem = np.polydiv(c2, np.array([1.0, -2.0, 1.0]) / dt**2)
+    return np.convolve(s2, [0.5, 0.5])
+
+
+def parallel_filter(ds: Dataset) -> Dataset:
+    """When qd, qdd were derived from the positions (Savitzky-Golay): ``ds`` with its torques
+    passed through the filter the derivative applies (:func:`torque_filter`) and the
+    half-window at each end of every trajectory dropped (where the filter is not a
+    convolution); else ``ds``."""
+    from spinbot.identification.signals import derived_from_positions, log_dt
 
     how = derived_from_positions(ds)
     if not how:
         return ds
     window, order = int(how.get("window", 21)), int(how.get("order", 3))
-    u = np.empty_like(ds.u)
+    h = torque_filter(window, order, log_dt(ds))
+    half = window // 2
+    u, keep = ds.u.copy(), np.zeros(len(ds), dtype=bool)
     for k in ds.trajectories():
         idx = np.flatnonzero(ds.traj == k)
-        if len(idx) < window:
-            return ds
-        u[idx] = savgol_filter(ds.u[idx], window, order, axis=0, mode="interp")
-    return dataclasses.replace(ds, u=u)
+        if len(idx) <= 2 * half + 1:
+            continue
+        # SG2(q)[k] = (h * a)[k + half - 1] for a held a (full convolution)
+        full = np.stack([np.convolve(ds.u[idx, j], h, mode="full") for j in range(3)], axis=1)
+        inner = np.arange(half, len(idx) - half)
+        u[idx[inner]] = full[inner + half - 1]
+        keep[idx[inner]] = True
+    return dataclasses.replace(ds.select(keep), u=u[keep])
 
 
 def wald(f, params) -> tuple[float, float]:
@@ -68,38 +87,65 @@ def wald(f, params) -> tuple[float, float]:
     return w, float(chi2.sf(w, len(idx)))
 
 
+def _compare(fits, test, with_terms, without, term, *, alpha, min_gain, min_effect,
+             scale) -> dict:
+    """The nested test of ``term``: the model ``with_terms`` against ``without``."""
+    big, small = fits(with_terms), fits(without)
+    params = TERM_TABLE[term].params
+    idx = [big.names.index(p) for p in params]
+    stat, pval = wald(big, params)
+    rm, base = evaluate(big, test), evaluate(small, test)
+    drop = base - rm
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = np.where(base > 0, drop / base, 0.0)
+    matters = (rel >= min_gain) & (drop >= min_effect * scale)
+    worse = (rel <= -min_gain) & (-drop >= min_effect * scale)
+    return {
+        "term": term, "model": list(with_terms), "against": list(without),
+        "parameters": {p: float(big.theta[i]) for p, i in zip(params, idx, strict=True)},
+        "stderr": {p: float(big.stderr[i]) for p, i in zip(params, idx, strict=True)},
+        "wald": stat, "p_value": pval, "significant": bool(pval < alpha),
+        "max_abs_t": float(np.max(np.abs(big.theta[idx]) / np.maximum(big.stderr[idx], 1e-300))),
+        "test_rmse": rm.tolist(), "test_rmse_without": base.tolist(),
+        "held_out_gain": rel.tolist(),
+        "passes": bool(pval < alpha and np.any(matters) and not np.any(worse)),
+    }
+
+
 def term_support(train: Dataset, test: Dataset, *, coulomb_deadband: float = 0.0,
                  se: str = "hac", alpha: float = ALPHA, min_gain: float = MIN_GAIN,
                  min_effect: float = MIN_EFFECT, filtered: bool = True) -> list[dict]:
-    """One record per grey-box term: its parameters, Wald statistic and p-value, held-out
-    RMSE per joint with and without it, and whether the data supports it (module docstring)."""
+    """One record per grey-box term (module docstring): backward elimination from the model
+    with every term, dropping the term that fails its nested test by the largest p-value until
+    every remaining term passes; then each term's record compares the final model with and
+    without it, and ``supported`` says whether it is in the final model."""
     if filtered:
         train, test = parallel_filter(train), parallel_filter(test)
-    base = fit(train, "rigid", se=se)
-    base_rmse = evaluate(base, test)
-    scale = np.std(test.u, axis=0)
+    kw = {"alpha": alpha, "min_gain": min_gain, "min_effect": min_effect,
+          "scale": np.std(test.u, axis=0)}
+    cache: dict[tuple, object] = {}
+
+    def fits(terms):
+        key = tuple(t for t in TERMS if t in terms)
+        if key not in cache:
+            cache[key] = fit(train, key, coulomb_deadband=coulomb_deadband, se=se, warn=False)
+        return cache[key]
+
+    model = list(TERMS)
+    while model:
+        tests = [_compare(fits, test, model, [t for t in model if t != term], term, **kw)
+                 for term in model]
+        failed = [r for r in tests if not r["passes"]]
+        if not failed:
+            break
+        model.remove(max(failed, key=lambda r: r["p_value"])["term"])
     rows = []
     for term in TERMS:
-        f = fit(train, (term,), coulomb_deadband=coulomb_deadband, se=se)
-        params = TERM_TABLE[term].params
-        stat, pval = wald(f, params)
-        rm = evaluate(f, test)
-        drop = base_rmse - rm
-        with np.errstate(divide="ignore", invalid="ignore"):
-            rel = np.where(base_rmse > 0, drop / base_rmse, 0.0)
-        gains = (rel >= min_gain) & (drop >= min_effect * scale)
-        worse = bool(np.any((rel < -min_gain) & (-drop >= min_effect * scale)))
-        rows.append({
-            "term": term,
-            "parameters": {p: float(f.theta[f.names.index(p)]) for p in params},
-            "stderr": {p: float(f.stderr[f.names.index(p)]) for p in params},
-            "wald": stat, "p_value": pval, "significant": bool(pval < alpha),
-            "max_abs_t": float(np.max(np.abs(f.theta[[f.names.index(p) for p in params]])
-                                      / np.maximum(f.stderr[[f.names.index(p) for p in params]],
-                                                   1e-300))),
-            "test_rmse": rm.tolist(),
-            "test_rmse_rigid": base_rmse.tolist(),
-            "held_out_gain": rel.tolist(),
-            "supported": bool(pval < alpha and np.any(gains) and not worse),
-        })
+        if term in model:
+            r = _compare(fits, test, model, [t for t in model if t != term], term, **kw)
+        else:
+            r = _compare(fits, test, [t for t in TERMS if t in model or t == term], model, term,
+                         **kw)
+        r["supported"] = term in model
+        rows.append(r)
     return rows
