@@ -42,7 +42,7 @@ def coverage(datasets: int = 300, *, noise=JOINT_NOISE, methods=("ols", "joint",
                     continue
                 f = fit_iv(ds)
             else:
-                f = fit(ds, weights=m)
+                f = fit(ds, weights=m, warn=False)
             hits[m].append(np.abs(f.theta - truth) < Z95 * f.stderr)
     return {"parameters": ["m1", "m2", "(m1+m2)g"], "noise": sigma.tolist(),
             "samples": samples, "trajectories": trajectories,
