@@ -394,6 +394,9 @@ def _compare(a) -> int:
         return 0
     print(f"LS vs IV: {cfg.seeds} datasets per noise level, {cfg.trajectories} x {cfg.samples} "
           f"samples, qd and qdd by Savitzky-Golay ({cfg.savgol_window}, {cfg.savgol_order})")
+    if any(cfg.unmodelled_damping) or any(cfg.unmodelled_friction):
+        print(f"  the simulated robot has damping {list(cfg.unmodelled_damping)}, Coulomb "
+              f"friction {list(cfg.unmodelled_friction)}; the identified model is rigid")
     print("  |error| in standard errors (mean over seeds; max) and mean |relative error|")
     print(f"  {'noise':>8} {'method':>6} {'m1':>14} {'m2':>14} {'g':>14}   rel. error m1, m2, g")
     for s in r["summary"]:
@@ -402,7 +405,8 @@ def _compare(a) -> int:
             zs = " ".join(f"{m:6.3g} ({x:5.3g})" for m, x in zip(e["mean_abs_z"], e["max_abs_z"],
                                                                 strict=True))
             rel = ", ".join(f"{100 * v:.2g}%" for v in e["mean_abs_rel_error"])
-            print(f"  {s['noise']:>8.0e} {name:>6} {zs}   {rel}")
+            cov = ", ".join(f"{100 * v:.0f}%" for v in e["coverage_95"])
+            print(f"  {s['noise']:>8.0e} {name:>6} {zs}   {rel}   95% intervals cover {cov}")
     return 0
 
 
