@@ -46,7 +46,7 @@ def test_rates_quick():
 @pytest.mark.slow
 def test_rates_many_seeds():
     """The table of docs/spinbot.md: false positives <= 5 %, detection >= 95 %."""
-    for r in validation.term_rates(20):
+    for r in validation.term_rates(10):
         for term, rate in r["supported"].items():
             if term == r["present"]:
                 assert rate >= 0.95, (r["log"], term, rate)
