@@ -330,8 +330,9 @@ def _print_fit(r: dict) -> None:
         print(f"  verdict: {v}")
     for s in r.get("term_support", []):
         mark = "supported" if s["supported"] else "not supported"
-        print(f"  term {s['term']:<8} Wald {s['wald']:9.3g} (p {s['p_value']:.2g})  held-out "
-              "RMSE " + ", ".join(f"{x:.3g}" for x in s["test_rmse"]) + f"  -> {mark}")
+        print(f"  term {s['term']:<8} Wald {_num(s['wald'], '9.3g')} (p {s['p_value']:.2g})  "
+              "held-out RMSE " + (", ".join(f"{x:.3g}" for x in s["test_rmse"]) or "-")
+              + f"  -> {mark}")
     if "figures" in r:
         print("  figures: " + ", ".join(r["figures"]))
 

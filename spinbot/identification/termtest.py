@@ -26,6 +26,7 @@ import math
 import numpy as np
 from scipy.stats import chi2
 
+from robokit.errors import InputError
 from spinbot.dataset import Dataset
 from spinbot.identification.lsq import evaluate, fit
 from spinbot.identification.terms import TERM_TABLE, TERMS
@@ -89,8 +90,14 @@ def wald(f, params) -> tuple[float, float]:
 
 def _compare(fits, test, with_terms, without, term, *, alpha, min_gain, min_effect,
              scale) -> dict:
-    """The nested test of ``term``: the model ``with_terms`` against ``without``."""
-    big, small = fits(with_terms), fits(without)
+    """The nested test of ``term``: the model ``with_terms`` against ``without`` (not passed
+    when the training data cannot determine the larger model)."""
+    try:
+        big, small = fits(with_terms), fits(without)
+    except InputError as exc:
+        return {"term": term, "model": list(with_terms), "against": list(without),
+                "undetermined": str(exc), "wald": None, "p_value": 1.0, "significant": False,
+                "max_abs_t": None, "test_rmse": [], "passes": False}
     params = TERM_TABLE[term].params
     idx = [big.names.index(p) for p in params]
     stat, pval = wald(big, params)
