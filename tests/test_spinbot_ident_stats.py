@@ -105,3 +105,20 @@ def test_course_standard_errors_per_joint(course_data):
     assert hac.hac_lags == 4 and hac.g_stderr == pytest.approx(0.111, abs=1e-3)
     assert gls.g == pytest.approx(ols.g, rel=1e-9)  # g rests on joint 1 alone
     assert gls.m1 > 0  # weighted by joint, m2 comes from joint 3's small residual
+
+
+def test_hac_meat_equals_its_definition():
+    from spinbot.identification import covariance
+
+    rng = np.random.default_rng(5)
+    X, r = rng.normal(size=(12, 3, 2)), rng.normal(size=(12, 3))
+    w, traj, lags = np.array([1.0, 2.0, 0.5]), np.repeat([0, 1], 6), 3
+    s = np.einsum("njp,nj->np", X, r * w)
+    want = np.zeros((2, 2))
+    for a in range(12):
+        for b in range(12):
+            lag = abs(a - b)
+            if traj[a] == traj[b] and lag <= lags:
+                want += (1 - lag / (lags + 1)) * np.outer(s[a], s[b])
+    np.testing.assert_allclose(covariance.hac_meat(X, r, w, traj, lags), want, rtol=1e-12)
+    assert covariance.bartlett_lags(100) == 4 and covariance.bartlett_lags(1000) == 6
