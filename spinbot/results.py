@@ -69,6 +69,10 @@ def _course(page, course: dict) -> None:
            f"(theta1 + theta2) = {g(course['g'])} +- {g(course['g_stderr'], 2)} m/s^2. The "
            "verdicts of `spinbot identify`:")
     page.items(course["verdicts"])
+    if course.get("noise_std") is not None:
+        page.p("The standard errors come from one residual variance per joint (residual std "
+               f"{vec(course['noise_std'], 3)} in N, N m, N): g rests on joint 1 alone, so the "
+               "rigid model's misfit on joint 2 says nothing about g.")
     models = course["models"]  # rigid, friction, full and the configured model (--plot)
     page.h3("5.1f Predicted vs recorded forces")
     page.p("One figure per joint: the recorded forces and the predictions of the identified "
@@ -86,11 +90,14 @@ def _terms(page, course: dict) -> None:
     support = course.get("term_support")
     if support is None:  # only least squares tests the terms (identify --method iv does not)
         return
-    page.p("Which grey-box terms does the data support? `spinbot identify` adds each term alone "
-           "and judges it on held-out data:")
-    page.table(["term", "max |t|", "held-out RMSE", "rigid model's held-out RMSE", "supported"],
-               [[t["term"], g(t["max_abs_t"], 3), vec(t["test_rmse"], 3),
-                 vec(t["test_rmse_rigid"], 3), "yes" if t["supported"] else "no"]
+    page.p("Which grey-box terms does the data support? `spinbot identify` eliminates terms "
+           "backwards from the model with every term: a term is kept when its parameters are "
+           "jointly significant (Wald test, per-joint Newey-West covariance, 1 % level) and it "
+           "lowers some joint's held-out RMSE by at least 5 % (and 0.2 % of that joint's torque "
+           "std) without raising another's as much:")
+    page.table(["term", "Wald", "p", "held-out RMSE with", "held-out RMSE without", "supported"],
+               [[t["term"], g(t["wald"], 3), g(t["p_value"], 2), vec(t["test_rmse"], 3),
+                 vec(t["test_rmse_without"], 3), "yes" if t["supported"] else "no"]
                 for t in support])
     yes = [t["term"] for t in support if t["supported"]]
     page.p("Supported by this data: " + (", ".join(yes) if yes else "none of the terms") + ".")

@@ -10,6 +10,7 @@ import pytest
 from robokit.errors import InputError
 from spinbot import identify, shards
 from spinbot.generation import GenerateConfig, generate_dataset
+from spinbot.identification import streaming
 from spinbot.identify import IdentifyConfig
 from spinbot.shards import ShardConfig
 
@@ -61,7 +62,7 @@ def test_streamed_identification_equals_in_memory_fit(made):
     ds = shards.read_all(out)
     for model, deadband in (("rigid", 0.0), ("full", 0.1)):
         cfg = IdentifyConfig(model=model, deadband=deadband)
-        whole, train, test_rmse, test_files = shards.fit_shards(out, cfg)
+        whole, train, test_rmse, test_files = streaming.fit_shards(out, cfg)
         ref = identify.fit(ds, model, coulomb_deadband=deadband)
         np.testing.assert_allclose(whole.theta, ref.theta, rtol=1e-10)
         np.testing.assert_allclose(whole.stderr, ref.stderr, rtol=1e-8)
@@ -72,10 +73,10 @@ def test_streamed_identification_equals_in_memory_fit(made):
         np.testing.assert_allclose(train.theta, ref_train.theta, rtol=1e-10)
         np.testing.assert_allclose(test_rmse, identify.evaluate(ref_train, ds.select(held)),
                                    rtol=1e-9)
-    _, _, _, named = shards.fit_shards(out, IdentifyConfig(), test="0,shard-00001")
+    _, _, _, named = streaming.fit_shards(out, IdentifyConfig(), test="0,shard-00001")
     assert named == ["shard-00000.parquet", "shard-00001.parquet"]
     with pytest.raises(InputError, match="no shard"):
-        shards.fit_shards(out, IdentifyConfig(), test="7")
+        streaming.fit_shards(out, IdentifyConfig(), test="7")
 
 
 def test_resume_after_an_interruption_makes_only_the_missing_shards(made, tmp_path):
@@ -189,7 +190,7 @@ def test_shards_made_on_ray_are_byte_identical_to_local_ones(made, ray_session, 
     assert _bytes(out) == _bytes(ref_out)
     assert [s["sha256"] for s in man["shards"]] == [s["sha256"] for s in ref_man["shards"]]
     cfg = IdentifyConfig(model="friction")
-    local = shards.fit_shards(ref_out, cfg)
-    remote = shards.fit_shards(out, cfg, mapper=_on_ray)
+    local = streaming.fit_shards(ref_out, cfg)
+    remote = streaming.fit_shards(out, cfg, mapper=_on_ray)
     np.testing.assert_allclose(remote[0].theta, local[0].theta, rtol=1e-12)
     np.testing.assert_allclose(remote[2], local[2], rtol=1e-12)
