@@ -9,9 +9,9 @@ from thrower import ThrowTask, bench
 
 
 @pytest.mark.parametrize("kw,words", [
-    ({"batch": 0}, ["batch", "1..1000000"]),
+    ({"batch": 0}, ["--batch", "integer in [1, 1e+06]"]),
     ({"batch": 2.5}, ["batch", "integer"]),
-    ({"repeats": 0}, ["repeats", "1..1000"]),
+    ({"repeats": 0}, ["--repeats", "[1, 1000]"]),
     ({"repeats": True}, ["repeats"]),
     ({"seed": -1}, ["seed", ">= 0"]),
 ])
@@ -28,24 +28,35 @@ def test_unknown_bench_setting():
         bench.run(ThrowTask(physics="fast"), batches=3)
 
 
-@pytest.mark.parametrize("physics,substeps", [("fast", [3]), ("accurate", [4, 2])])
-def test_bench_measures_the_same_physics(physics, substeps):
+@pytest.mark.parametrize("physics,substeps,steps", [("fast", [3], 99 * 3),
+                                                    ("accurate", [3, 2, 5], 99 * 5 + 4 * 5)])
+def test_bench_measures_the_same_physics(physics, substeps, steps):
     r = bench.run(ThrowTask(physics=physics, threads=1), bench.BenchConfig(batch=4, repeats=1))
     assert r["physics"] == physics and r["substeps"] == substeps
-    assert r["physics_steps"] == 99 * sum(substeps)
+    assert r["physics_steps"] == steps
     for k in ("rewards_per_s", "bare_per_s", "loop_per_s", "ratio_bare", "ratio_loop"):
         assert np.isfinite(r[k]) and r[k] > 0, k
 
 
-def test_convergence_study_against_rk4():
-    groups = {"best": bench.issue9_throws()["best throw"],
+def test_accuracy_throws_are_the_issue_groups():
+    g = bench.accuracy_throws()
+    n = len(bench.MEAN_POLICIES)
+    assert [len(v) for v in g.values()] == [n, 20 * n, 100]
+    np.testing.assert_array_equal(g["mean policies"][-1], bench.MEAN_POLICIES["cmaes best (issue 9)"])
+    near = g["near them"].reshape(n, 20, 10) - g["mean policies"][:, None]
+    assert 8 < near.std() < 12  # sigma = 10 around each mean policy
+
+
+def test_convergence_study_against_the_reference():
+    groups = {"best": np.array([bench.MEAN_POLICIES["cmaes"]]),
               "random": np.random.default_rng(3).normal(0, 100, (2, 10))}
-    ref = {"physics": "fast", "substeps": 16, "integrator": "mjINT_RK4"}
-    rows = bench.convergence([{}, ref, {"physics": "fast"}], groups=groups, batch_for_cost=4,
-                             repeats=1, threads=1)
-    default, itself, fast = rows
-    assert itself["best"]["position_mm"] == 0.0 and itself["random"]["reward"] == 0.0
-    # the default (implicitfast, Richardson) agrees with an independent integrator (RK4)
-    assert max(default[g]["position_mm"] for g in groups) < 5.0
+    rows = bench.convergence([{}, {"physics": "reference"}, {"physics": "fast"},
+                              {"physics": "fast", "substeps": 6, "integrator": "mjINT_RK4"}],
+                             groups=groups, batch_for_cost=4, repeats=1, threads=1)
+    default, itself, fast, rk4 = rows
+    assert itself["best"]["position_mm"] == 0.0 and itself["random"]["reward_rel"] == 0.0
+    assert max(default[g]["position_mm"] for g in groups) < 2.0
+    assert max(default[g]["reward_rel"] for g in groups) < 1e-2
     assert min(fast[g]["position_mm"] for g in groups) > 10.0
+    assert max(rk4[g]["position_mm"] for g in groups) < 0.1  # another RK4 run: close
     assert default["cost"] == 1.0 and all(r["unstable"] == 0 for r in rows)

@@ -10,6 +10,7 @@ import pytest
 from robokit.errors import InputError
 from robokit.paths import model_path
 from thrower import ThrowTask
+from thrower.bench import MEAN_POLICIES
 from thrower.task import FAST_SUBSTEPS, ThrowConfig, ThrowResult
 
 # the CMA-ES best throw of `thrower homework` on the fast physics (issue 9)
@@ -96,51 +97,80 @@ def test_rollout_desired_matches_rollout(task):
     np.testing.assert_array_equal(a.reward, b.reward)
 
 
-# ---------------------------------------------------------------- convergence (issue 9)
+# ---------------------------------------------------------------- convergence (issues 9, 17)
 def _throws():
     rng = np.random.default_rng(7)
-    return np.concatenate([BEST[None], BEST + rng.normal(0, 10, (4, 10)),
+    mus = np.array([MEAN_POLICIES[k] for k in ("cmaes", "reps_eps1", "d_alpha0.4_baseline")])
+    return np.concatenate([BEST[None], mus, mus[:1] + rng.normal(0, 10, (3, 10)),
                            rng.normal(0, 100, (4, 10))])
 
 
-def test_landing_point_converges():
-    """At the default physics the landing point (and the reward) is within 5 mm of a run with a
-    20x finer timestep; the fast physics is not, and the finer run agrees with itself."""
-    th = _throws()
-    default = ThrowTask(threads=2)
-    fine_sub = 20 * default.params.substeps
-    ref = ThrowTask(substeps=fine_sub, threads=2).rollout(th)
-    r = default.rollout(th)
-    err = np.linalg.norm(r.ball_final - ref.ball_final, axis=1)
-    assert err.max() < 5e-3, err
-    # the reward's distance term follows the landing point: |dR| <= 2e4 d |dd| + 1e4 |dd|^2
-    bound = 2e4 * np.maximum(r.distance, ref.distance) * err + 1e4 * err**2
-    effort_err = 1e-4 * np.abs(r.effort - ref.effort)
-    assert np.all(np.abs(r.reward - ref.reward) <= bound + effort_err + 1e-9)
-    assert np.all(effort_err < 2.0)  # reward units; the fast physics errs by about 10
-    # the reference is converged: one plain simulation at the same fine timestep agrees
-    plain = ThrowTask(physics="fast", substeps=fine_sub, threads=2).rollout(th)
-    assert np.linalg.norm(plain.ball_final - ref.ball_final, axis=1).max() < 2.5e-3
-    # "fast" is labelled as such: its first-order error is centimetres
-    fast = ThrowTask(physics="fast", threads=2).rollout(th)
-    assert np.linalg.norm(fast.ball_final - ref.ball_final, axis=1).min() > 1e-2
+@pytest.fixture(scope="module")
+def reference():
+    return ThrowTask(physics="reference", threads=2).rollout(_throws())
 
 
-def test_accurate_trajectories_are_one_real_simulation():
-    """The default's trajectories are a plain MuJoCo run at the model's timestep; only the
-    reward's terms are extrapolated, from that run and one at twice the timestep."""
+def test_reference_is_converged(reference):
+    """RK4 at 32 substeps agrees with RK4 at 64: the reference is converged (two runs of a
+    fourth-order integrator a factor 2 apart, so the error of the 32-substep run is about
+    1/15 of their difference)."""
+    fine = ThrowTask(physics="reference", substeps=64, threads=2).rollout(_throws())
+    assert np.linalg.norm(reference.ball_final - fine.ball_final, axis=1).max() < 1e-6  # [m]
+    np.testing.assert_allclose(reference.reward, fine.reward, rtol=1e-5)
+    np.testing.assert_allclose(reference.effort, fine.effort, rtol=1e-5)
+    assert reference.physics == "reference" and not reference.unstable.any()
+    np.testing.assert_array_equal(reference.ball_final, reference.ball_pos[:, -1])
+
+
+def test_default_physics_meets_the_accuracy(reference):
+    """Issue 17: at the default physics the landing point is within 2 mm of the converged
+    reference and the reward within 1 %; the fast physics is centimetres off."""
+    r = ThrowTask(threads=2).rollout(_throws())
+    err = np.linalg.norm(r.ball_final - reference.ball_final, axis=1)
+    assert err.max() < 2e-3, err
+    rel = np.abs(r.reward / reference.reward - 1)
+    assert rel.max() < 1e-2, rel
+    assert np.abs(r.effort / reference.effort - 1).max() < 1e-2
+    fast = ThrowTask(physics="fast", threads=2).rollout(_throws())
+    assert np.linalg.norm(fast.ball_final - reference.ball_final, axis=1).min() > 1e-2
+    # the effort of one first-order run is 10-30 % low for good throws (issue 17): extrapolating the
+    # effort itself does not remove that, extrapolating the states does
+    assert np.abs(fast.effort[:2] / reference.effort[:2] - 1).min() > 0.1
+
+
+def test_accurate_scheme_by_hand():
+    """The default's trajectories are one plain MuJoCo run; its effort is the sum of |u|^2 of
+    the states Richardson-extrapolated from that run and one at 2 substeps; its landing point is
+    the closed-form flight from the release state of an RK4 run over the last control steps
+    before the release."""
     th = _throws()[:3]
     acc = ThrowTask(threads=1)
-    s = acc.params.substeps
+    s = acc.legs[0].run.substeps
+    c = acc.legs[1].run.substeps
+    assert (s, c) == (3, 2)
     fine = ThrowTask(physics="fast", substeps=s, threads=1).rollout(th)
-    coarse = ThrowTask(physics="fast", substeps=s // 2, threads=1).rollout(th)
+    coarse = ThrowTask(physics="fast", substeps=c, threads=1).rollout(th)
     r = acc.rollout(th)
     for k in ("q", "qd", "u", "ball_pos", "ball_vel", "state_qpos", "state_qvel"):
         np.testing.assert_array_equal(getattr(r, k), getattr(fine, k))
-    w = s / (s - s // 2)
-    np.testing.assert_allclose(r.ball_final, w * fine.ball_final + (1 - w) * coarse.ball_final,
-                               rtol=0, atol=1e-12)
-    np.testing.assert_allclose(r.effort, w * fine.effort + (1 - w) * coarse.effort, rtol=1e-12)
+    w = s / (s - c)
+    q, qd = w * fine.q + (1 - w) * coarse.q, w * fine.qd + (1 - w) * coarse.qd
+    p = acc.params
+    u = p.kp * (fine.q_des - q) + p.kd * (fine.qd_des - qd)
+    np.testing.assert_allclose(r.effort, np.sum(u**2, axis=(1, 2)), rtol=1e-10)
+    # the landing point: a parabola in the release state (x linear in time, z with -g/2)
+    win = acc.legs[2]
+    assert win.stop == acc.config.release_step
+    assert win.run.model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+    qp = w * fine.state_qpos + (1 - w) * coarse.state_qpos
+    qv = w * fine.state_qvel + (1 - w) * coarse.state_qvel
+    qdes, qddes = acc.dmp.rollout(th)
+    sim = acc.simulate(qdes, qddes, leg=2, qpos0=qp[:, win.start], qvel0=qv[:, win.start])
+    p0 = sim.qpos[:, -1, [acc._ball_q, acc._ball_q + 2]]
+    v0 = sim.qvel[:, -1, [acc._ball_v, acc._ball_v + 2]]
+    t = (acc.dmp.steps - 1 - win.stop) * acc.dmp.dt
+    np.testing.assert_allclose(r.ball_final, p0 + v0 * t + 0.5 * np.array([0, -9.81]) * t**2,
+                               rtol=0, atol=1e-9)
     assert r.physics == "accurate" and fine.physics == "fast"
 
 
@@ -151,7 +181,8 @@ def test_parameters_come_from_the_model():
     a = m.actuator("shoulder")
     assert p.kp == -a.biasprm[1] == 1400.0 and p.kd == -a.biasprm[2] == pytest.approx(
         2 * math.sqrt(1400))
-    assert p.timestep == m.opt.timestep and p.substeps == round(0.01 / m.opt.timestep)
+    assert p.timestep == m.opt.timestep and p.substeps == round(0.01 / m.opt.timestep) == 3
+    assert ThrowTask(physics="reference").params.substeps == 32
     site = m.site("target").pos
     assert p.target == (site[0], site[2]) == (2.0, 1.0)
     assert p.gravity_compensation and p.torque_limit is None
@@ -192,18 +223,20 @@ def test_home_keyframe_holds_its_pose(kw):
 @pytest.mark.parametrize("kw,words", [
     ({"target": (1.0,)}, ["target", "two finite numbers", "(1.0,)"]),
     ({"target": (1.0, np.nan)}, ["target"]),
-    ({"substeps": 2.5}, ["substeps", "integer", "2.5"]),
-    ({"substeps": True}, ["substeps", "integer"]),
-    ({"substeps": 0}, ["substeps", ">= 1"]),
+    ({"substeps": 2.5}, ["--substeps", "integer", "2.5"]),
+    ({"substeps": True}, ["--substeps", "integer"]),
+    ({"substeps": 0}, ["--substeps", ">= 1"]),
     ({"substeps": 2}, ["accurate", ">= 3", "fast"]),
     ({"substeps_": 4}, ["unknown ThrowTask setting", "'substeps_'", "valid:", "substeps"]),
     ({"kp": float("nan")}, ["kp", "> 0"]),
     ({"kd": -1.0}, ["kd", ">= 0"]),
-    ({"torque_limit": 0.0}, ["torque_limit"]),
+    ({"torque_limit": 0.0}, ["--torque-limit", "> 0"]),
     ({"release_step": 100}, ["release_step", "1..99"]),
-    ({"release_step": 50.5}, ["release_step", "integer"]),
+    ({"release_step": 50.5}, ["release-step", "integer"]),
+    ({"release_step": 0}, ["release-step", ">= 1"]),
+    ({"backend": "gpu"}, ["backend", "cpu", "warp"]),
     ({"measure": "farthest"}, ["unknown measure", "final"]),
-    ({"physics": "exact"}, ["unknown physics", "accurate", "fast"]),
+    ({"physics": "exact"}, ["unknown physics", "accurate", "fast", "reference"]),
     ({"threads": -1}, ["threads", ">= 0"]),
     ({"gravity_compensation": "yes"}, ["gravity_compensation"]),
 ])

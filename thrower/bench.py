@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
-from robokit.config import is_int, option
+from robokit.config import check_fields, option
 from robokit.errors import InputError
 from thrower.task import ThrowTask
 
@@ -24,19 +24,16 @@ from thrower.task import ThrowTask
 class BenchConfig:
     """What ``thrower bench`` measures."""
 
-    batch: int = option(250, help="rollouts per rewards() call", unit="rollouts")
+    batch: int = option(250, help="rollouts per rewards() call", unit="rollouts", integer=True,
+                        low=1, high=1_000_000)
     repeats: int = option(3, help="timed repetitions of each measurement; the best one counts "
-                                  "(the machine may be shared)")
+                                  "(the machine may be shared)", integer=True, low=1, high=1000)
     render: bool = option(False, help="also measure offscreen rendering (frames/s at 640x480)")
-    seed: int = option(0, help="seed of the random weights theta ~ N(0, 10^2)")
+    seed: int = option(0, help="seed of the random weights theta ~ N(0, 10^2)", integer=True,
+                       low=0)
 
     def __post_init__(self):
-        if not is_int(self.batch) or not 1 <= self.batch <= 1_000_000:
-            raise InputError(f"batch must be an integer in 1..1000000 rollouts, got {self.batch!r}")
-        if not is_int(self.repeats) or not 1 <= self.repeats <= 1000:
-            raise InputError(f"repeats must be an integer in 1..1000, got {self.repeats!r}")
-        if not is_int(self.seed) or self.seed < 0:
-            raise InputError(f"seed must be an integer >= 0, got {self.seed!r}")
+        check_fields(self)
 
 
 def _time(fn) -> float:
@@ -72,15 +69,15 @@ def run(task: ThrowTask, config: BenchConfig | None = None, **kwargs) -> dict:
         config = BenchConfig(**kwargs)
     batch, repeats = config.batch, config.repeats
     thetas = np.random.default_rng(config.seed).normal(0, 10, (batch, task.n_weights))
-    control_steps = task.dmp.steps - 1
     release = task.config.release_step
-    runs = [(m, s) for m, s in zip(task._models, task._substeps, strict=True) if m is not None]
     bares = []
-    for m, s in runs:
+    for g in task.legs:
+        m, s = g.run.model, g.run.substeps
         b = mjbatch.Batch(m, nsim=batch, nthread=task.config.threads)
-        ctrl = np.zeros((batch, control_steps * s, m.nu + m.neq))
-        ctrl[:, : release * s, m.nu + task._eq] = 1.0  # the same hold and release
-        bares.append((b, ctrl, control_steps * s))
+        k = np.repeat(np.arange(g.start, g.stop), s)
+        ctrl = np.zeros((batch, k.size, m.nu + m.neq))
+        ctrl[:, :, m.nu + task._eq] = k < release  # the same hold and release
+        bares.append((b, ctrl, k.size))
     spec = int(task._spec)
 
     def bare():
@@ -95,23 +92,24 @@ def run(task: ThrowTask, config: BenchConfig | None = None, **kwargs) -> dict:
         t_rew = min(t_rew, _time(lambda: task.rewards(thetas)))
         t_bare = min(t_bare, _time(bare))
     n_loop = max(1, batch // 25)
-    datas = [(m, mujoco.MjData(m), s) for m, s in runs]
+    datas = [(g.run.model, mujoco.MjData(g.run.model), g) for g in task.legs]
 
     def loop():
         for _ in range(n_loop):
-            for m, d, s in datas:
+            for m, d, g in datas:
                 mujoco.mj_resetDataKeyframe(m, d, task._key)
-                for k in range(control_steps * s):
+                for k in range(g.start, g.stop):
                     d.ctrl[:] = 0.0
-                    d.eq_active[task._eq] = k < release * s
-                    mujoco.mj_step(m, d)
+                    d.eq_active[task._eq] = k < release
+                    for _ in range(g.run.substeps):
+                        mujoco.mj_step(m, d)
 
     t_loop = np.inf
     for _ in range(repeats):
         t_loop = min(t_loop, _time(loop))
     out = {"batch": batch, "repeats": repeats, "physics": task.config.physics,
-           "substeps": [s for _, s in runs],
-           "physics_steps": int(sum(control_steps * s for _, s in runs)),
+           "substeps": [g.run.substeps for g in task.legs],
+           "physics_steps": int(sum((g.stop - g.start) * g.run.substeps for g in task.legs)),
            "threads": task.config.threads or "all",
            "rewards_per_s": batch / t_rew, "bare_per_s": batch / t_bare,
            "loop_per_s": n_loop / t_loop, "ratio_bare": t_bare / t_rew,
@@ -124,23 +122,52 @@ def run(task: ThrowTask, config: BenchConfig | None = None, **kwargs) -> dict:
     return out
 
 
-def issue9_throws(seed: int = 0) -> dict[str, np.ndarray]:
-    """The three groups of issue 9: the CMA-ES best throw of the homework (on the fast physics),
-    20 sigma=10 perturbations of it and 20 sigma=100 random throws."""
-    best = np.array([16, -16, -654, -765, -1248, -31, -401, -1267, -1677, -937], float)
+#: Final mean policies mu (10 DMP weights) of one trial of each homework configuration, 100
+#: iterations x 25 episodes on the fast physics (``SweepConfig(trials=1)``, seed 0; the
+#: learned-sigma run at alpha 0.4 diverged and has none; the natural gradient equals PG at
+#: alpha 0.4 by construction), and the CMA-ES best throw of issue 9.
+MEAN_POLICIES = {
+    "b_alpha0.1_nobaseline": [-494.628, 11.061, -1019.091, 651.777, 737.789, -179.679, -215.672,
+                              -709.815, -314.231, -394.263],
+    "c_alpha0.1_baseline": [-79.659, -260.078, -1045.679, 18.545, -15.066, -44.123, -214.15,
+                            -529.438, 20.094, -20.255],
+    "d_alpha0.2_baseline": [-72.903, -292.147, -1068.984, 44.508, -33.057, -8.496, -241.113,
+                            -558.64, 51.553, -32.332],
+    "d_alpha0.4_baseline": [-92.695, -290.553, -1083.708, 54.417, 11.88, 43.748, -265.179,
+                            -527.279, 75.937, -72.532],
+    "e_alpha0.4_learned_sigma_slow": [-91.061, -291.077, -1084.463, 60.511, 13.492, 38.045,
+                                      -262.232, -527.056, 70.135, -65.639],
+    "pg_alpha0.4_optimal_baseline": [-101.265, -294.805, -1089.8, 37.035, -6.824, 58.965,
+                                     -263.643, -515.753, 64.875, -46.046],
+    "reps_eps1": [13.221, -521.478, -1342.046, -1786.06, -3059.732, -61.472, 8.098, -0.933,
+                  54.066, 197.845],
+    "cmaes": [11.139, 167.53, -904.964, -907.521, -1881.981, 4.787, -768.49, -1219.145, 430.818,
+              -1667.53],
+    "cmaes best (issue 9)": [16, -16, -654, -765, -1248, -31, -401, -1267, -1677, -937],
+}
+
+
+def accuracy_throws(seed: int = 0, near: int = 20, random: int = 100) -> dict[str, np.ndarray]:
+    """The throws of issue 17's accuracy requirement: the methods' final mean policies
+    (:data:`MEAN_POLICIES`), ``near`` sigma=10 perturbations of each, and ``random`` sigma=100
+    random throws."""
+    mus = np.array(list(MEAN_POLICIES.values()), float)
     rng = np.random.default_rng(seed)
-    return {"best throw": best[None], "near it": best + rng.normal(0, 10, (20, 10)),
-            "sigma=100": rng.normal(0, 100, (20, 10))}
+    return {"mean policies": mus,
+            "near them": (mus[:, None] + rng.normal(0, 10, (len(mus), near, mus.shape[1]))
+                          ).reshape(-1, mus.shape[1]),
+            "sigma=100": rng.normal(0, 100, (random, mus.shape[1]))}
 
 
 def convergence(settings: list[dict], *, groups: dict[str, np.ndarray] | None = None,
                 reference: dict | None = None, batch_for_cost: int = 1250, repeats: int = 3,
                 threads: int = 0) -> list[dict]:
-    """Max final-ball-position and reward errors per group of throws against ``reference``
-    (ThrowTask keywords; default: RK4 at 16 substeps, which agrees with the accurate physics at
-    240 substeps to 0.01 mm), and the cost of rewards() at ``batch_for_cost`` throws relative
-    to the first setting (best of ``repeats``, interleaved)."""
-    groups = groups or issue9_throws()
+    """Max landing-point error [mm] and relative reward error per group of throws against
+    ``reference`` (ThrowTask keywords; default ``physics='reference'``, RK4 at 32 substeps),
+    and the cost of rewards() at ``batch_for_cost`` throws relative to the first setting (best
+    of ``repeats``, interleaved). A setting may name an ``integrator`` (``mjINT_RK4``, ...) for
+    its single run (``physics='fast'``)."""
+    groups = groups or accuracy_throws()
     th = np.concatenate(list(groups.values()))
 
     def make(kw):
@@ -148,13 +175,10 @@ def convergence(settings: list[dict], *, groups: dict[str, np.ndarray] | None = 
         integrator = kw.pop("integrator", None)
         t = ThrowTask(threads=threads, **kw)
         if integrator is not None:
-            for m in t._models:
-                if m is not None:
-                    m.opt.integrator = getattr(mujoco.mjtIntegrator, integrator)
-            t._batches = [None, None]
+            t.legs[0].run.model.opt.integrator = getattr(mujoco.mjtIntegrator, integrator)
         return t
 
-    ref = make(reference or {"physics": "fast", "substeps": 16, "integrator": "mjINT_RK4"})
+    ref = make(reference or {"physics": "reference"})
     r_ref = ref.rollout(th)
     tasks = [make(kw) for kw in settings]
     cost_th = np.random.default_rng(1).normal(0, 10, (batch_for_cost, th.shape[1]))
@@ -168,12 +192,12 @@ def convergence(settings: list[dict], *, groups: dict[str, np.ndarray] | None = 
     for kw, t, dt in zip(settings, tasks, times, strict=True):
         r = t.rollout(th)
         err = np.linalg.norm(r.ball_final - r_ref.ball_final, axis=1)
-        derr = np.abs(r.reward - r_ref.reward)
+        derr = np.abs(r.reward / r_ref.reward - 1)
         row, off = {"setting": kw, "cost": dt / times[0], "unstable": int(r.unstable.sum())}, 0
         for g, gth in groups.items():
             sl = slice(off, off + len(gth))
             off += len(gth)
             row[g] = {"position_mm": float(1e3 * err[sl].max()),
-                      "reward": float(derr[sl].max())}
+                      "reward_rel": float(derr[sl].max())}
         rows.append(row)
     return rows

@@ -1,9 +1,10 @@
 """The throwing task: batched MuJoCo rollouts of DMP-driven PD tracking and the course's reward.
 
-Evaluation runs through ``mujoco.batch.Batch.rollout`` on all threads: the PD law lives in the
-model's actuators and the release is the weld ``hold`` switched off through ``eq_active`` as a
-rollout input, so no Python runs per physics step. Every simulation is independent, so results
-are bit-identical for any thread count and batch split.
+Evaluation runs through ``mujoco.batch.Batch.rollout`` on all threads (or MuJoCo Warp with
+``backend='warp'``, :mod:`thrower.warp_backend`): the PD law lives in the model's actuators and
+the release is the weld ``hold`` switched off through ``eq_active`` as a rollout input, so no
+Python runs per physics step. Every simulation is independent, so results are bit-identical for
+any thread count and batch split. How runs become converged numbers: :mod:`thrower.physics`.
 
 The model (``models/thrower/scene.xml``) is the single source of truth: gains, gravity
 compensation, torque limits, the timestep and the target are read from the compiled model;
@@ -13,18 +14,16 @@ applied through ``MjSpec`` in one place, :func:`build_model`.
 
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-from mujoco import batch as mjbatch
 
-from robokit.config import is_int, is_real, option
+from robokit.config import check_fields, option
 from robokit.errors import InputError
-from robokit.mujoco_warnings import mujoco_warnings_counted
 from robokit.paths import model_path
+from thrower import physics as ph
 from thrower.dmp import COURSE, DMP
 
 TARGET_MEASURES = ("final", "closest", "height")
@@ -36,9 +35,13 @@ ARM_BODIES = ("upper_arm", "forearm")
 REWARD_DISTANCE_WEIGHT = 1e4
 """The course's reward R = -1e4 |b_T - target|^2 - 1e-4 sum_k |u_k|^2."""
 REWARD_EFFORT_WEIGHT = 1e-4
-PHYSICS = ("accurate", "fast")
+PHYSICS = ("accurate", "fast", "reference")
+BACKENDS = ("cpu", "warp")
 FAST_SUBSTEPS = 3
 """Substeps of ``physics='fast'``: one simulation at 0.01/3 s, the physics before issue 9."""
+DEFAULT_SUBSTEPS = {"fast": FAST_SUBSTEPS, "reference": ph.REFERENCE_SUBSTEPS}
+"""Substeps where ``ThrowConfig.substeps`` is None; ``accurate``: the model's timestep (0.01/3 s,
+and its partner at 0.01/2 s), chosen by measurement (``models/thrower/README.md``)."""
 
 
 @dataclass(frozen=True)
@@ -46,16 +49,20 @@ class ThrowConfig:
     """Task settings (the homework's by default). ``None`` means the model's value."""
 
     kp: float | None = option(None, help="PD position gain of both joints", unit="N m/rad",
-                              default_text="the model's value, 1400")
+                              default_text="the model's value, 1400", low=0, low_open=True,
+                              nullable=True)
     kd: float | None = option(None, help="PD velocity gain of both joints", unit="N m s/rad",
-                              default_text="the model's value with the model's kp, else 2 sqrt(kp)")
+                              default_text="the model's value with the model's kp, else 2 sqrt(kp)",
+                              low=0, nullable=True)
     gravity_compensation: bool | None = option(
         None, help="cancel gravity on the arm's links (gravcomp); the course's toy arm feels none",
         default_text="the model's value: on")
     torque_limit: float | None = option(None, help="|u| limit per joint", unit="N m",
-                                        default_text="the model's value: none")
+                                        default_text="the model's value: none", low=0,
+                                        low_open=True, nullable=True)
     release_step: int = option(RELEASE_STEP, help="sample index at which the ball is released "
-                               f"({RELEASE_STEP} = {RELEASE_TIME:g} s at 100 Hz)")
+                               f"({RELEASE_STEP} = {RELEASE_TIME:g} s at 100 Hz)", integer=True,
+                               low=1)
     target: tuple[float, float] | None = option(
         None, n=2, help="target (x, z) relative to the shoulder", unit="m",
         default_text="the scene's site 'target', (2, 1)")
@@ -65,53 +72,51 @@ class ThrowConfig:
                                "target's height")
     physics: str = option(
         "accurate", choices=PHYSICS,
-        help="accurate: ball position, effort and reward from Richardson extrapolation of two "
-             "MuJoCo runs (the timestep and twice it), within 2 mm of converged physics at twice "
-             "the cost; fast: one run at 3 substeps, quick but about 3 cm from converged physics")
+        help="accurate: two implicitfast runs (the timestep and twice it) extrapolated state by "
+             "state, RK4 over the 40 ms before the release and the ball's flight in closed "
+             "form: within 2 mm and 1 percent of the reference at twice the cost of fast; fast: one "
+             "run at 3 substeps, about 3 cm off; reference: RK4 at 32 substeps, converged, "
+             "about 10x the cost")
     substeps: int | None = option(None, help="physics steps per control step (the physics "
                                   "timestep is the DMP's dt / substeps); accurate also runs "
                                   "max(2, substeps // 2) and needs >= 3",
-                                  default_text=f"from the model's timestep (4); fast: "
-                                               f"{FAST_SUBSTEPS}")
-    threads: int = option(0, help="rollout threads (0: all CPUs)")
+                                  default_text="accurate: the model's timestep, 3 (and 2); fast: 3; "
+                                               "reference: 32",
+                                  integer=True, low=1, nullable=True)
+    threads: int = option(0, help="rollout threads of the cpu backend (0: all CPUs)",
+                          integer=True, low=0)
+    backend: str = option("cpu", choices=BACKENDS,
+                          help="cpu: mujoco.batch; warp: MuJoCo Warp (float32, needs the [gpu] "
+                               "extra and a CUDA device, or --warp-device cpu)")
+    warp_device: str | None = option(None, help="Warp device of the warp backend (cuda:0, cpu)",
+                                     default_text="the first CUDA device")
     dmp: DMP = option(factory=lambda: COURSE, cli=False, help="the movement primitive")
 
     def __post_init__(self):
-        def real(name, v, lo_text, ok):
-            if v is None:
-                return
-            if not is_real(v) or not math.isfinite(v) or not ok(v):
-                raise InputError(f"{name} must be {lo_text}, got {v!r}")
-
-        real("kp", self.kp, "a number > 0 [N m/rad]", lambda v: v > 0)
-        real("kd", self.kd, "a number >= 0 [N m s/rad]", lambda v: v >= 0)
-        real("torque_limit", self.torque_limit, "a number > 0 [N m] or None", lambda v: v > 0)
+        check_fields(self)
         if self.gravity_compensation is not None and not isinstance(self.gravity_compensation,
                                                                      (bool, np.bool_)):
             raise InputError(f"gravity_compensation must be True, False or None, "
                              f"got {self.gravity_compensation!r}")
         if not isinstance(self.dmp, DMP):
             raise InputError(f"dmp must be a thrower.DMP, got {type(self.dmp).__name__}")
-        if not is_int(self.release_step) or not 0 < self.release_step < self.dmp.steps:
+        if not self.release_step < self.dmp.steps:
             raise InputError(f"release_step must be an integer in 1..{self.dmp.steps - 1}, "
                              f"got {self.release_step!r}")
         if self.target is not None:
             t = self.target
             if (isinstance(t, (str, bytes)) or not hasattr(t, "__len__") or len(t) != 2
-                    or not all(is_real(v) and math.isfinite(v) for v in t)):
+                    or not all(isinstance(v, (int, float, np.number)) and not isinstance(v, bool)
+                               and math.isfinite(v) for v in t)):
                 raise InputError(f"target must be two finite numbers (x, z) [m], got {t!r}")
             object.__setattr__(self, "target", (float(t[0]), float(t[1])))
-        if self.physics not in PHYSICS:
-            raise InputError(f"unknown physics {self.physics!r}; use {', '.join(PHYSICS)}")
-        if self.measure not in TARGET_MEASURES:
-            raise InputError(f"unknown measure {self.measure!r}; use {', '.join(TARGET_MEASURES)}")
-        if self.substeps is not None and (not is_int(self.substeps) or self.substeps < 1):
-            raise InputError(f"substeps must be an integer >= 1 or None (the model's timestep), "
-                             f"got {self.substeps!r}")
+        for name, value, valid in (("physics", self.physics, PHYSICS),
+                                   ("measure", self.measure, TARGET_MEASURES),
+                                   ("backend", self.backend, BACKENDS)):
+            if value not in valid:
+                raise InputError(f"unknown {name} {value!r}; use {', '.join(valid)}")
         if self.physics == "accurate" and self.substeps is not None and self.substeps < 3:
             raise InputError(_accurate_substeps_message(self.substeps))
-        if not is_int(self.threads) or self.threads < 0:
-            raise InputError(f"threads must be an integer >= 0 (0: all CPUs), got {self.threads!r}")
 
 
 def _accurate_substeps_message(sub: int) -> str:
@@ -123,11 +128,11 @@ def build_model(config: ThrowConfig | None = None) -> mujoco.MjModel:
     """Compile the thrower scene, applying the config's overrides (the fields not ``None``)."""
     config = config or ThrowConfig()
     spec = mujoco.MjSpec.from_file(str(model_path("thrower", "scene.xml")))
-    substeps = config.substeps
-    if substeps is None and config.physics == "fast":
-        substeps = FAST_SUBSTEPS
+    substeps = config.substeps or DEFAULT_SUBSTEPS.get(config.physics)
     if substeps is not None:
         spec.option.timestep = config.dmp.dt / substeps
+    if config.physics == "reference":
+        spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
     for joint in ARM_JOINTS:
         act = spec.actuator(joint)
         kp, kd = -act.biasprm[1], -act.biasprm[2]
@@ -204,15 +209,16 @@ class ThrowResult:
       distance: (B,) distance to the target by the configured measure [m].
       unstable: (B,) bool, the simulation blew up (warnings, non-finite or runaway states).
       state_qpos, state_qvel: (B, steps, nq) and (B, steps, nv): MuJoCo's full state per sample.
-      ball_final: (B, 2) the final ball position b_T that the reward uses [m].
+      ball_final: (B, 2) the landing point b_T that the reward scores [m] (what an episodic
+        environment observes).
       effort: (B,) sum over the samples of |u|^2 [N^2 m^2], the reward's effort term.
       physics: the task's physics setting.
 
-    With ``physics='fast'`` everything comes from one simulation. With ``'accurate'`` every
-    trajectory array (q ... ball_vel, state_*) is one real simulation at the task's timestep,
-    while ``ball_final``, ``effort``, ``distance`` and ``reward`` are the Richardson
-    extrapolation of that run and a run at twice the timestep (so ``ball_final`` differs from
-    ``ball_pos[:, -1]`` by the discretization error, about 2.5 cm for a fast throw).
+    With ``physics='fast'`` or ``'reference'`` everything comes from one simulation. With
+    ``'accurate'`` every trajectory array (q ... ball_vel, state_*) is one real simulation at
+    the task's timestep, while ``ball_final``, ``effort``, ``distance`` and ``reward`` come from
+    the converged scheme of :mod:`thrower.physics` (so ``ball_final`` differs from
+    ``ball_pos[:, -1]`` by that run's discretization error, about 2.5 cm for a fast throw).
     """
 
     time: np.ndarray
@@ -238,6 +244,15 @@ class ThrowResult:
         return np.where(self.unstable, -np.inf, self.reward)
 
 
+@dataclass(frozen=True)
+class Leg:
+    """One run of a physics setting: ``run`` over control steps ``start .. stop``."""
+
+    run: ph.Run
+    start: int
+    stop: int
+
+
 class ThrowTask:
     """The ball-throwing task. ``rewards(thetas)`` maps (B, n_weights) DMP weights to (B,) returns.
 
@@ -258,11 +273,10 @@ class ThrowTask:
             config = ThrowConfig(**kwargs)
         self.config = cfg = config
         self.dmp = cfg.dmp
-        self.model = build_model(cfg)
-        self.params = ModelParameters.read(self.model, self.dmp.dt)
+        self.model = m = build_model(cfg)
+        self.params = ModelParameters.read(m, self.dmp.dt)
         tgt = cfg.target if cfg.target is not None else self.params.target
         self.target = np.asarray(tgt, dtype=float)
-        m = self.model
         self._ball_q = m.jnt_qposadr[m.joint("ball").id]
         self._ball_v = m.jnt_dofadr[m.joint("ball").id]
         self._arm_q = [m.jnt_qposadr[m.joint(j).id] for j in ARM_JOINTS]
@@ -270,22 +284,33 @@ class ThrowTask:
         self._act = [m.actuator(j).id for j in ARM_JOINTS]
         self._eq = m.equality("hold").id
         self._key = m.keyframe("home").id
-        self._spec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_EQ_ACTIVE
-        sub = self.params.substeps
+        self._spec = int(mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_EQ_ACTIVE)
+        self._floor = float(m.geom("floor").pos[2] + m.geom_size[m.geom("ball_geom").id][0])
+        n, sub, rel = self.dmp.steps - 1, self.params.substeps, cfg.release_step
+        legs = [Leg(ph.Run(m, sub), 0, n)]
         if cfg.physics == "accurate":
             if sub < 3:  # the model's own timestep (substeps None) is too coarse
                 raise InputError(_accurate_substeps_message(sub))
             # the partner run: half the substeps, but never 1 (at 0.01 s the weld's time
             # constant is clamped to two timesteps and the run is outside the smooth regime)
-            sub_c = max(2, sub // 2)
-            coarse = copy.copy(m)
-            coarse.opt.timestep = self.dmp.dt / sub_c
-            self._models = (m, coarse)
-            self._substeps = (sub, sub_c)
-        else:
-            self._models = (m, None)
-            self._substeps = (sub, None)
-        self._batches: list[mjbatch.Batch | None] = [None, None]
+            legs.append(Leg(ph.Run(ph.substeps_copy(m, max(2, sub // 2), self.dmp.dt),
+                                   max(2, sub // 2)), 0, n))
+            legs.append(Leg(ph.Run(ph.rk4_copy(m, ph.WINDOW_SUBSTEPS, self.dmp.dt),
+                                   ph.WINDOW_SUBSTEPS), max(0, rel - ph.WINDOW), rel))
+        self.legs = tuple(legs)
+        self._backend = None
+
+    @property
+    def backend(self):
+        """The backend that runs the simulations (made on first use: Warp only when asked)."""
+        if self._backend is None:
+            if self.config.backend == "warp":
+                from thrower import warp_backend
+
+                self._backend = warp_backend.WarpBackend(self.config.warp_device)
+            else:
+                self._backend = ph.CpuBackend(self.config.threads)
+        return self._backend
 
     @property
     def bytes_per_rollout(self) -> float:
@@ -293,8 +318,7 @@ class ThrowTask:
         and controls at every physics step, for each run the physics makes (an estimate)."""
         m = self.model
         per_step = (m.nq + m.nv + m.nu + 1) * 8.0 * 2  # recorded state, controls and their copy
-        steps = sum((self.dmp.steps - 1) * s for s in self._substeps if s)
-        return per_step * steps
+        return per_step * sum((g.stop - g.start) * g.run.substeps for g in self.legs)
 
     def check_batch(self, batch: int) -> None:
         """Refuse, before allocating, a batch of throws that does not fit in memory."""
@@ -313,51 +337,30 @@ class ThrowTask:
         return self.config.release_step * self.dmp.dt
 
     # ------------------------------------------------------------------ simulation
-    def _get_batch(self, which: int, n: int) -> mjbatch.Batch:
-        b = self._batches[which]
-        if b is None or b.nsim < n:
-            b = mjbatch.Batch(self._models[which], nsim=max(n, 1), nthread=self.config.threads)
-            self._batches[which] = b
-        return b
+    def simulate(self, q_des: np.ndarray, qd_des: np.ndarray, *, leg: int = 0,
+                 qpos0: np.ndarray | None = None, qvel0: np.ndarray | None = None
+                 ) -> ph.Simulation:
+        """Roll out desired trajectories (B, steps, 2) in one real simulation: leg 0 at the
+        task's timestep, leg 1 (``accurate``) the Richardson partner, leg 2 the release window
+        (from ``qpos0``, ``qvel0`` at its first sample; default: the keyframe)."""
+        if not 0 <= leg < len(self.legs):
+            raise InputError(f"physics {self.config.physics!r} runs {len(self.legs)} leg(s), "
+                             f"no leg {leg}")
+        par, g, m = self.params, self.legs[leg], self.model
+        b = q_des.shape[0]
+        k = np.arange(g.start, g.stop)
+        control = np.zeros((b, k.size, m.nu + m.neq))
+        control[..., self._act] = par.kp * q_des[:, k] + par.kd * qd_des[:, k]  # held per step
+        control[..., m.nu + self._eq] = k < self.config.release_step
+        if qpos0 is None:
+            qpos0 = np.broadcast_to(m.key_qpos[self._key], (b, m.nq))
+            qvel0 = np.broadcast_to(m.key_qvel[self._key], (b, m.nv))
+        return self.backend.run(g.run, self._key, control, np.ascontiguousarray(qpos0),
+                                np.ascontiguousarray(qvel0), self._spec)
 
-    def simulate(self, q_des: np.ndarray, qd_des: np.ndarray, *, coarse: bool = False
-                 ) -> dict[str, np.ndarray]:
-        """Roll out desired trajectories (B, steps, 2) in one real simulation at the task's
-        timestep (``coarse``: at the Richardson partner's, twice as long); MuJoCo's states at
-        every sample (B, steps, nq / nv) and the unstable flags (B,)."""
-        cfg, par = self.config, self.params
-        which = 1 if coarse else 0
-        if coarse and self._models[1] is None:
-            raise InputError("physics 'fast' runs one simulation; there is no coarse run")
-        m = self._models[which]
-        sub = self._substeps[which]
-        b, steps, _ = q_des.shape
-        ctrl = par.kp * q_des[:, :-1] + par.kd * qd_des[:, :-1]  # held over each control step
-        control = np.zeros((b, steps - 1, m.nu + m.neq))
-        control[..., self._act] = ctrl
-        control[..., m.nu + self._eq] = np.arange(steps - 1) < cfg.release_step
-        control = np.repeat(control, sub, axis=1)
-        batch = self._get_batch(which, b)
-        ids = np.arange(b)
-        batch.reset(ids=ids, keyframe=self._key, stage=mujoco.mjtStage.mjSTAGE_NONE)
-        q0 = np.asarray(batch.qpos[0]).copy()
-        v0 = np.zeros(m.nv)
-        w0 = np.asarray(batch.warning[:b]).sum(axis=(1, 2)).copy()
-        with mujoco_warnings_counted():
-            out = batch.rollout((steps - 1) * sub, control=control, control_spec=int(self._spec),
-                                record=("qpos", "qvel"), ids=ids)
-        warn = np.asarray(batch.warning[:b]).sum(axis=(1, 2)) - w0
-        qpos = np.concatenate([np.broadcast_to(q0, (b, 1, q0.size)),
-                               out["qpos"][:, sub - 1 :: sub]], axis=1)
-        qvel = np.concatenate([np.broadcast_to(v0, (b, 1, v0.size)),
-                               out["qvel"][:, sub - 1 :: sub]], axis=1)
-        finite = np.all(np.isfinite(qpos), axis=(1, 2)) & np.all(np.isfinite(qvel), axis=(1, 2))
-        huge = np.any(np.abs(qvel) > 1e6, axis=(1, 2))
-        return {"qpos": qpos, "qvel": qvel, "unstable": (warn > 0) | ~finite | huge}
-
-    def _terms(self, sim: dict, q_des: np.ndarray, qd_des: np.ndarray) -> dict[str, np.ndarray]:
+    def _terms(self, qpos: np.ndarray, qvel: np.ndarray, q_des: np.ndarray,
+               qd_des: np.ndarray) -> ph.Terms:
         par = self.params
-        qpos, qvel = sim["qpos"], sim["qvel"]
         q = qpos[..., self._arm_q]
         qd = qvel[..., self._arm_v]
         with np.errstate(over="ignore", invalid="ignore"):
@@ -365,9 +368,35 @@ class ThrowTask:
             if par.torque_limit is not None:
                 u = np.clip(u, -par.torque_limit, par.torque_limit)
             effort = np.sum(u**2, axis=(1, 2))
-        return {"q": q, "qd": qd, "u": u, "effort": effort,
-                "ball_pos": qpos[..., self._ball_q + np.array([0, 2])],
-                "ball_vel": qvel[..., self._ball_v + np.array([0, 2])]}
+        return ph.Terms(q=q, qd=qd, u=u, effort=effort,
+                        ball_pos=qpos[..., self._ball_q + np.array([0, 2])],
+                        ball_vel=qvel[..., self._ball_v + np.array([0, 2])])
+
+    def _converged(self, sim: ph.Simulation, q_des: np.ndarray, qd_des: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``accurate``: the ball's trajectory (B, steps, 2), the effort (B,) and the unstable
+        flags from the three legs (see :mod:`thrower.physics`)."""
+        coarse = self.simulate(q_des, qd_des, leg=1)
+        s, c = self.legs[0].run.substeps, self.legs[1].run.substeps
+        qpos = ph.richardson(sim.qpos, coarse.qpos, s, c)
+        qvel = ph.richardson(sim.qvel, coarse.qvel, s, c)
+        quat = slice(self._ball_q + 3, self._ball_q + 7)
+        with np.errstate(over="ignore", invalid="ignore"):
+            qpos[..., quat] /= np.linalg.norm(qpos[..., quat], axis=-1, keepdims=True)
+        ext = self._terms(qpos, qvel, q_des, qd_des)
+        win = self.legs[2]
+        w = self.simulate(q_des, qd_des, leg=2, qpos0=qpos[:, win.start], qvel0=qvel[:, win.start])
+        rel = win.stop
+        tail = np.arange(self.dmp.steps - rel) * self.dmp.dt
+        fly = ph.flight(w.qpos[:, -1, self._ball_q + np.array([0, 2])],
+                        w.qvel[:, -1, self._ball_v + np.array([0, 2])],
+                        self.model.opt.gravity[[0, 2]], tail)
+        ball = ext.ball_pos.copy()
+        # the closed form holds until the ball meets the floor (z = -8 m); a throw that
+        # reaches it keeps the extrapolated trajectory
+        free = ~np.any(fly[..., 1] < self._floor, axis=1)
+        ball[free, rel:] = fly[free]
+        return ball, ext.effort, sim.unstable | coarse.unstable | w.unstable
 
     def rollout(self, thetas: np.ndarray) -> ThrowResult:
         """Everything about a batch of throws (B, n_weights) or one (n_weights,): see
@@ -386,22 +415,10 @@ class ThrowTask:
         if not (np.all(np.isfinite(q_des)) and np.all(np.isfinite(qd_des))):
             raise InputError("desired trajectories have non-finite values")
         sim = self.simulate(q_des, qd_des)
-        t = self._terms(sim, q_des, qd_des)
-        unstable = sim["unstable"]
-        ball, effort = t["ball_pos"], t["effort"]
-        if self._models[1] is not None:
-            # Richardson extrapolation of the reward's terms: the error of MuJoCo's
-            # semi-implicit integration is first order in the timestep h, so
-            # x(0) ~ (s x_s - c x_c) / (s - c) from runs at s and c substeps (see
-            # models/thrower/README.md). The trajectories themselves stay the finer real run.
-            simc = self.simulate(q_des, qd_des, coarse=True)
-            tc = self._terms(simc, q_des, qd_des)
-            s, c = self._substeps
-            w = s / (s - c)
-            with np.errstate(over="ignore", invalid="ignore"):
-                ball = w * ball + (1.0 - w) * tc["ball_pos"]
-                effort = w * effort + (1.0 - w) * tc["effort"]
-            unstable = unstable | simc["unstable"]
+        t = self._terms(sim.qpos, sim.qvel, q_des, qd_des)
+        ball, effort, unstable = t.ball_pos, t.effort, sim.unstable
+        if len(self.legs) > 1:
+            ball, effort, unstable = self._converged(sim, q_des, qd_des)
         dist = self._distance(ball)
         with np.errstate(over="ignore", invalid="ignore"):
             reward = -REWARD_DISTANCE_WEIGHT * dist**2 - REWARD_EFFORT_WEIGHT * effort
@@ -409,9 +426,9 @@ class ThrowTask:
         b = q_des.shape[0]
         return ThrowResult(
             time=np.broadcast_to(np.arange(self.dmp.steps) * self.dmp.dt, (b, self.dmp.steps)),
-            q=t["q"], qd=t["qd"], u=t["u"], q_des=q_des, qd_des=qd_des, ball_pos=t["ball_pos"],
-            ball_vel=t["ball_vel"], reward=reward, distance=dist, unstable=unstable,
-            state_qpos=sim["qpos"], state_qvel=sim["qvel"], ball_final=ball[:, -1].copy(),
+            q=t.q, qd=t.qd, u=t.u, q_des=q_des, qd_des=qd_des, ball_pos=t.ball_pos,
+            ball_vel=t.ball_vel, reward=reward, distance=dist, unstable=unstable,
+            state_qpos=sim.qpos, state_qvel=sim.qvel, ball_final=ball[:, -1].copy(),
             effort=effort, physics=self.config.physics)
 
     def rewards(self, thetas: np.ndarray) -> np.ndarray:

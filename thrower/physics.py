@@ -1,0 +1,137 @@
+"""How a throw is simulated: the plain runs, and the schemes that turn runs into converged numbers.
+
+A *run* is one real MuJoCo simulation of a batch of throws: a model (its integrator and
+timestep), the controls held over each 0.01 s control step (the PD's ``ctrl`` and the weld's
+``eq_active``), an initial state, and MuJoCo's state recorded at every control sample. A
+*backend* makes runs (:class:`CpuBackend`: ``mujoco.batch``; ``thrower.warp_backend``: MuJoCo
+Warp). The physics settings (``ThrowConfig.physics``) combine runs:
+
+- ``fast``: one implicitfast run at 3 substeps.
+- ``reference``: one RK4 run at 32 substeps, converged (it agrees with RK4 at 64 substeps to
+  about 1e-5 mm and 1e-7 of the reward; ``models/thrower/README.md``).
+- ``accurate`` (the default), see :func:`accurate`: two implicitfast runs (s and s // 2
+  substeps) whose *states* are Richardson-extrapolated sample by sample (the effort is computed
+  from the extrapolated states: its error then falls from 5 % to 0.3 %), an RK4 run over the
+  last :data:`WINDOW` control steps before the release, started from the extrapolated state
+  (the weld's 10 ms dynamics decide the ball's release velocity, and a first-order integrator
+  does not resolve them), and the ball's free flight after the release in closed form.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+WINDOW = 4
+"""Control steps before the release that ``accurate`` re-simulates with RK4 (the weld's time
+constant is 0.01 s, so 40 ms forget the extrapolated ball-in-hand state to a few percent)."""
+WINDOW_SUBSTEPS = 5
+"""RK4 substeps of the release window (RK4 is unstable below 4 here: h kd / I_min > 2.8)."""
+REFERENCE_SUBSTEPS = 32
+"""Substeps of ``physics='reference'`` (RK4)."""
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """One run of B throws, sampled at the control rate (n + 1 samples, index 0 = the start)."""
+
+    qpos: np.ndarray  # (B, n + 1, nq)
+    qvel: np.ndarray  # (B, n + 1, nv)
+    unstable: np.ndarray  # (B,) MuJoCo's warnings, non-finite or runaway states
+
+
+@dataclass(frozen=True)
+class Terms:
+    """What the reward and the result read from a run's (or an extrapolated) state."""
+
+    q: np.ndarray  # (B, steps, 2) [rad]
+    qd: np.ndarray  # (B, steps, 2) [rad/s]
+    u: np.ndarray  # (B, steps, 2) [N m]
+    effort: np.ndarray  # (B,) sum of |u|^2 [N^2 m^2]
+    ball_pos: np.ndarray  # (B, steps, 2) [m]
+    ball_vel: np.ndarray  # (B, steps, 2) [m/s]
+
+
+@dataclass(frozen=True)
+class Run:
+    """A model to run: ``substeps`` physics steps per control step."""
+
+    model: mujoco.MjModel
+    substeps: int
+
+
+def rk4_copy(m: mujoco.MjModel, substeps: int, dt: float) -> mujoco.MjModel:
+    """The model with MuJoCo's RK4 integrator at ``dt / substeps``."""
+    r = copy.copy(m)
+    r.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    r.opt.timestep = dt / substeps
+    return r
+
+
+def finish(qpos0: np.ndarray, qvel0: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
+           warnings: np.ndarray, sub: int) -> Simulation:
+    """A Simulation from the recorded physics steps (B, n * sub, .) and the initial state."""
+    qpos = np.concatenate([qpos0[:, None], qpos[:, sub - 1 :: sub]], axis=1)
+    qvel = np.concatenate([qvel0[:, None], qvel[:, sub - 1 :: sub]], axis=1)
+    finite = np.all(np.isfinite(qpos), axis=(1, 2)) & np.all(np.isfinite(qvel), axis=(1, 2))
+    huge = np.any(np.abs(qvel) > 1e6, axis=(1, 2))
+    return Simulation(qpos=qpos, qvel=qvel, unstable=(warnings > 0) | ~finite | huge)
+
+
+class CpuBackend:
+    """Runs on ``mujoco.batch.Batch.rollout`` (all threads; bit-identical for any count)."""
+
+    name = "cpu"
+
+    def __init__(self, threads: int = 0):
+        self.threads = threads
+        self._batches: dict[int, object] = {}
+
+    def run(self, run: Run, key: int, control: np.ndarray, qpos0: np.ndarray,
+            qvel0: np.ndarray, spec: int) -> Simulation:
+        """Simulate ``control`` (B, n, nu + neq), held over each control step, from the states
+        ``qpos0`` (B, nq), ``qvel0`` (B, nv) (the keyframe's other fields)."""
+        from mujoco import batch as mjbatch
+
+        from robokit.mujoco_warnings import mujoco_warnings_counted
+
+        m, sub = run.model, run.substeps
+        b, n, _ = control.shape
+        batch = self._batches.get(id(m))
+        if batch is None or batch.nsim < b:
+            batch = mjbatch.Batch(m, nsim=max(b, 1), nthread=self.threads)
+            self._batches[id(m)] = batch
+        ids = np.arange(b)
+        batch.reset(ids=ids, keyframe=key, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        batch.qpos[:b] = qpos0
+        batch.qvel[:b] = qvel0
+        w0 = np.asarray(batch.warning[:b]).sum(axis=(1, 2)).copy()
+        with mujoco_warnings_counted():
+            out = batch.rollout(n * sub, control=np.repeat(control, sub, axis=1),
+                                control_spec=spec, record=("qpos", "qvel"), ids=ids)
+        warn = np.asarray(batch.warning[:b]).sum(axis=(1, 2)) - w0
+        return finish(qpos0, qvel0, out["qpos"], out["qvel"], warn, sub)
+
+
+def richardson(fine: np.ndarray, coarse: np.ndarray, s: int, c: int) -> np.ndarray:
+    """x(h = 0) ~ (s x_s - c x_c) / (s - c) for an error linear in h (runs at s, c substeps)."""
+    w = s / (s - c)
+    with np.errstate(over="ignore", invalid="ignore"):
+        return w * fine + (1.0 - w) * coarse
+
+
+def flight(p0: np.ndarray, v0: np.ndarray, gravity: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Closed-form free flight: positions (B, len(t), 2) from (B, 2) position and velocity."""
+    t = t[None, :, None]
+    with np.errstate(over="ignore", invalid="ignore"):
+        return p0[:, None] + v0[:, None] * t + 0.5 * gravity * t**2
+
+
+def substeps_copy(m: mujoco.MjModel, substeps: int, dt: float) -> mujoco.MjModel:
+    """The model (its integrator) at ``dt / substeps``."""
+    r = copy.copy(m)
+    r.opt.timestep = dt / substeps
+    return r
