@@ -75,3 +75,28 @@ def test_grid_tiles(tmp_path):
     tgt = target_pixel(task, 320, 320)
     assert len(right) and np.linalg.norm(right - tgt, axis=1).min() < 15
     assert not len(left) or np.linalg.norm(left - tgt, axis=1).min() > 50
+
+
+@pytest.mark.parametrize("args,words", [
+    (["--stride", "100000"], ["--stride", "1..99", "100000"]),
+    (["--stride", "0"], ["--stride", "1..99"]),
+    (["--theta", ",".join(["1e6"] * 10)], ["unstable"]),
+])
+def test_render_refuses_in_one_line(tmp_path, in_process, args, words):
+    """Issue 19: a stride beyond the throw and an unstable throw are status 2, one line, no
+    file (as `thrower rollout` refuses the same theta)."""
+    out = tmp_path / "v.gif"
+    rc, stdout, err = in_process("thrower", "render", "--out", out, *args)
+    assert rc == 2 and len(err.strip().splitlines()) == 1, err
+    assert all(w in err for w in words), err
+    assert not out.exists()
+    if "unstable" in words:
+        rc2, _, err2 = in_process("thrower", "rollout", *args)
+        assert rc2 == 2 and "unstable" in err2
+
+
+def test_render_library_refuses_a_bad_stride(tmp_path):
+    from robokit.errors import InputError
+
+    with pytest.raises(InputError, match="1..99"):
+        render_throws(tmp_path / "v.gif", ThrowTask(physics="fast"), [np.zeros(10)], stride=10**5)

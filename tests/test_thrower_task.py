@@ -299,3 +299,52 @@ def test_target_measures_by_hand():
             assert height.distance[i] == pytest.approx(np.linalg.norm(d[-1]))
     assert np.all(closest.distance <= final.distance)
     assert 5 <= crossings < len(th)  # both branches are exercised
+
+
+def test_chunked_rollouts_are_bit_identical(monkeypatch):
+    from thrower import physics
+
+    th = np.random.default_rng(3).normal(0, 30, (11, 10))
+    whole = ThrowTask(threads=2).rollout(th)
+    monkeypatch.setattr(physics, "CHUNK", 4)
+    parts = ThrowTask(threads=2).rollout(th)
+    for k in ("reward", "ball_final", "effort", "state_qpos", "unstable"):
+        np.testing.assert_array_equal(getattr(whole, k), getattr(parts, k))
+
+
+_CHILD = """
+import signal, sys
+import numpy as np
+signal.signal(signal.SIGINT, signal.default_int_handler)
+from robokit.mujoco_warnings import quiet_mujoco
+from thrower import ThrowTask
+quiet_mujoco()  # the CLI's Python warning handler
+task = ThrowTask(physics="fast", threads=2)
+th = np.random.default_rng(0).normal(0, 3e4, (300, 10))  # unstable: MuJoCo warns
+task.rewards(th[:2])
+print("ready", flush=True)
+try:
+    while True:
+        task.rewards(th)
+except KeyboardInterrupt:
+    sys.exit(130)
+"""
+
+
+def test_sigint_during_unstable_rollouts_is_a_clean_interrupt():
+    """Issue 19: a SIGINT while MuJoCo warns inside Batch.rollout raised KeyboardInterrupt in
+    the Python warning callback, which cannot cross MuJoCo's C code: `libc++abi: terminating`,
+    status 134. The rollouts use a native no-op handler; the signal lands between chunks."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    for delay in (0.3, 1.1):
+        p = subprocess.Popen([sys.executable, "-c", _CHILD], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+        assert p.stdout.readline().strip() == "ready"
+        time.sleep(delay)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=120)
+        assert p.returncode == 130 and "terminating" not in err, (p.returncode, err)

@@ -170,6 +170,18 @@ def _theta(a, task) -> tuple[np.ndarray, str]:
     return np.zeros(task.n_weights), "theta = 0"
 
 
+UNSTABLE = ("the simulation of this throw is unstable (MuJoCo's warnings or a runaway state): "
+            "it has no reward; use smaller DMP weights")
+
+
+def _stable(task, thetas) -> object:
+    """The rollout of these throws (B, n_weights); an unstable one is refused (status 2)."""
+    r = task.rollout(np.asarray(thetas, dtype=float).reshape(-1, task.n_weights))
+    if r.unstable.any():
+        raise InputError(UNSTABLE)
+    return r
+
+
 def _progress(a) -> bool:
     return hcli.progress_enabled(a.progress)
 
@@ -184,10 +196,7 @@ def _cmd_rollout(a) -> int:
 
     task = ThrowTask(_task_config(a))
     theta, _ = _theta(a, task)
-    r = task.rollout(theta[None])
-    if r.unstable[0]:
-        raise InputError("the simulation of this throw is unstable (MuJoCo's warnings or a "
-                         "runaway state): it has no reward; use smaller DMP weights")
+    r = _stable(task, theta[None])
     res = {"theta": theta.tolist(), "reward": float(r.reward[0]),
            "distance_to_target": float(r.distance[0]), "ball_final": r.ball_final[0].tolist(),
            "ball_at_release": r.ball_pos[0, task.config.release_step].tolist(),
@@ -297,22 +306,22 @@ def _cmd_tune(a) -> int:
 def _cmd_render(a) -> int:
     from robokit import video
     from thrower.experiments import iteration_thetas
-    from thrower.render import render_grid, render_throws
+    from thrower.render import check_stride, render_grid, render_throws
     from thrower.task import ThrowTask
 
-    if a.stride < 1:
-        raise InputError("--stride must be >= 1")
     if a.grid and a.iterations is None:
         raise InputError("--grid needs --iterations")
     if a.iterations is not None and (a.from_path is None or not a.from_path.is_dir()):
         raise InputError("--iterations needs --from a run folder")
     task = ThrowTask(_task_config(a))
+    check_stride(task, a.stride)
     video.check_path(a.out)
     video.check_size(a.width, a.height, task.model)
     thetas, labels = iteration_thetas(a.from_path, a.iterations) if a.iterations else ([], [])
     theta, label = _theta(a, task)
     thetas.append(theta)
     labels.append(label)
+    _stable(task, np.stack(thetas))  # before any frame: an unstable throw has no video
     render = render_grid if a.grid else render_throws
     info = render(a.out, task, thetas, labels, width=a.width, height=a.height, stride=a.stride,
                   text=not a.no_text)
@@ -329,7 +338,7 @@ def _cmd_view(a) -> int:
     theta, label = _theta(a, task)
     if not viewer.has_display():  # before simulating: one line that says what to use
         raise InputError(viewer.no_display_message(PROG))
-    r = task.rollout(theta[None])
+    r = _stable(task, theta[None])
     viewer.play(task.model, r.state_qpos[0], task.dmp.dt, loop=a.loop,
                 title=f"thrower: {label or 'the given theta'}, reward {r.reward[0]:.6g}",
                 prog=PROG)

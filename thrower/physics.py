@@ -19,7 +19,9 @@ Warp). The physics settings (``ThrowConfig.physics``) combine runs:
 
 from __future__ import annotations
 
+import contextlib
 import copy
+import os
 from dataclasses import dataclass
 
 import mujoco
@@ -32,6 +34,9 @@ WINDOW_SUBSTEPS = 5
 """RK4 substeps of the release window (RK4 is unstable below 4 here: h kd / I_min > 2.8)."""
 REFERENCE_SUBSTEPS = 32
 """Substeps of ``physics='reference'`` (RK4)."""
+CHUNK = 256
+"""Throws per ``Batch.rollout`` call: between calls Python runs, so a SIGINT or SIGTERM is
+honoured within one chunk (results are bit-identical for any split)."""
 
 
 @dataclass(frozen=True)
@@ -81,6 +86,44 @@ def finish(qpos0: np.ndarray, qvel0: np.ndarray, qpos: np.ndarray, qvel: np.ndar
     return Simulation(qpos=qpos, qvel=qvel, unstable=(warnings > 0) | ~finite | huge)
 
 
+def _native_noop():
+    """A C function that accepts MuJoCo's warning text and does nothing with it (libc's strlen),
+    or None where there is no C library to borrow it from."""
+    try:
+        import ctypes
+
+        return ctypes.CDLL(None).strlen
+    except (OSError, AttributeError):
+        return None
+
+
+_NOOP = _native_noop()
+
+
+@contextlib.contextmanager
+def native_warnings_off():
+    """MuJoCo's warnings go to a native no-op during a batched rollout.
+
+    A Python warning handler (``robokit.mujoco_warnings``) runs inside ``Batch.rollout`` when a
+    simulation goes unstable; a SIGINT or SIGTERM that arrives meanwhile raises
+    KeyboardInterrupt (or the CLI's SystemExit) inside that callback, the exception cannot
+    cross MuJoCo's C code, and the process aborts with ``libc++abi: terminating`` (status 134,
+    issue 19). A native handler runs no Python, so the signal waits for the call to return.
+    With ``ROBOKIT_DEBUG`` set the Python handler stays (it prints the warnings)."""
+    if _NOOP is None or os.environ.get("ROBOKIT_DEBUG"):
+        from robokit.mujoco_warnings import mujoco_warnings_counted
+
+        with mujoco_warnings_counted():
+            yield
+        return
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(_NOOP)
+    try:
+        yield
+    finally:
+        mujoco.set_mju_user_warning(previous)
+
+
 class CpuBackend:
     """Runs on ``mujoco.batch.Batch.rollout`` (all threads; bit-identical for any count)."""
 
@@ -96,24 +139,27 @@ class CpuBackend:
         ``qpos0`` (B, nq), ``qvel0`` (B, nv) (the keyframe's other fields)."""
         from mujoco import batch as mjbatch
 
-        from robokit.mujoco_warnings import mujoco_warnings_counted
-
         m, sub = run.model, run.substeps
         b, n, _ = control.shape
         batch = self._batches.get(id(m))
         if batch is None or batch.nsim < b:
             batch = mjbatch.Batch(m, nsim=max(b, 1), nthread=self.threads)
             self._batches[id(m)] = batch
-        ids = np.arange(b)
-        batch.reset(ids=ids, keyframe=key, stage=mujoco.mjtStage.mjSTAGE_NONE)
-        batch.qpos[:b] = qpos0
-        batch.qvel[:b] = qvel0
-        w0 = np.asarray(batch.warning[:b]).sum(axis=(1, 2)).copy()
-        with mujoco_warnings_counted():
-            out = batch.rollout(n * sub, control=np.repeat(control, sub, axis=1),
-                                control_spec=spec, record=("qpos", "qvel"), ids=ids)
-        warn = np.asarray(batch.warning[:b]).sum(axis=(1, 2)) - w0
-        return finish(qpos0, qvel0, out["qpos"], out["qvel"], warn, sub)
+        qpos = np.empty((b, n * sub, m.nq))
+        qvel = np.empty((b, n * sub, m.nv))
+        warn = np.zeros(b)
+        for lo in range(0, b, CHUNK):  # Python between chunks: signals stay live
+            ids = np.arange(lo, min(b, lo + CHUNK))
+            batch.reset(ids=ids, keyframe=key, stage=mujoco.mjtStage.mjSTAGE_NONE)
+            batch.qpos[ids] = qpos0[ids]
+            batch.qvel[ids] = qvel0[ids]
+            w0 = np.asarray(batch.warning[ids]).sum(axis=(1, 2))
+            with native_warnings_off():
+                batch.rollout(n * sub, control=np.repeat(control[ids], sub, axis=1),
+                              control_spec=spec, record=("qpos", "qvel"), ids=ids,
+                              out={"qpos": qpos[ids[0]:ids[-1] + 1], "qvel": qvel[ids[0]:ids[-1] + 1]})
+            warn[ids] = np.asarray(batch.warning[ids]).sum(axis=(1, 2)) - w0
+        return finish(qpos0, qvel0, qpos, qvel, warn, sub)
 
 
 def richardson(fine: np.ndarray, coarse: np.ndarray, s: int, c: int) -> np.ndarray:

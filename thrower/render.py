@@ -13,6 +13,7 @@ import mujoco
 import numpy as np
 
 from robokit import video
+from robokit.errors import InputError
 from thrower.task import ThrowTask
 
 TRAIL_HELD = (0.95, 0.75, 0.2, 0.9)
@@ -34,11 +35,22 @@ def video_fps(task: ThrowTask, stride: int) -> float:
     return 1.0 / (stride * task.dmp.dt)
 
 
+def check_stride(task: ThrowTask, stride) -> None:
+    """A stride of 1 .. steps - 1 samples (a larger one would leave a throw of two frames at
+    under 1 frame/s, which no video format holds)."""
+    n = task.dmp.steps - 1
+    if isinstance(stride, bool) or not isinstance(stride, (int, np.integer)) or not 1 <= stride <= n:
+        raise InputError(f"--stride must be an integer in 1..{n} (samples of a throw), got {stride!r}")
+
+
 def throw_frames(task: ThrowTask, theta: np.ndarray, renderer, *, camera: str = "side",
                  stride: int = 2, text: bool = True, label: str = "", hold_s: float = 0.6):
     """Yield RGB frames of one throw: every ``stride``-th sample, then a ``hold_s`` still."""
     theta = np.asarray(theta, dtype=float).reshape(1, -1)
     r = task.rollout(theta)
+    if r.unstable[0]:
+        raise InputError("the simulation of this throw is unstable (MuJoCo's warnings or a "
+                         "runaway state): it has no reward and no video; use smaller DMP weights")
     qpos = r.state_qpos[0]
     m = task.model
     d = mujoco.MjData(m)
@@ -79,6 +91,7 @@ def render_throws(path: str | os.PathLike, task: ThrowTask, thetas: list[np.ndar
                   labels: list[str] | None = None, *, width: int = 640, height: int = 480,
                   stride: int = 2, text: bool = True, camera: str = "side") -> dict:
     """Render one or several throws in sequence into one MP4/GIF (real time at stride 2)."""
+    check_stride(task, stride)
     path = video.check_path(path)
     labels = labels or [""] * len(thetas)
 
@@ -99,6 +112,7 @@ def render_grid(path: str | os.PathLike, task: ThrowTask, thetas: list[np.ndarra
                 labels: list[str], *, width: int = 640, height: int = 480, stride: int = 2,
                 text: bool = True, camera: str = "side") -> dict:
     """Several throws side by side in a grid, played in sync (to show learning)."""
+    check_stride(task, stride)
     path = video.check_path(path)
     n = len(thetas)
     cols = int(np.ceil(np.sqrt(n)))
