@@ -29,6 +29,9 @@ class BenchConfig:
     repeats: int = option(3, help="timed repetitions of each measurement; the best one counts "
                                   "(the machine may be shared)", integer=True, low=1, high=1000)
     render: bool = option(False, help="also measure offscreen rendering (frames/s at 640x480)")
+    warp: bool = option(False, help="also measure the task on the MuJoCo Warp backend (needs the "
+                                    "[gpu] extra; throws/s, with the first call's kernel "
+                                    "compilation and graph capture reported apart)")
     seed: int = option(0, help="seed of the random weights theta ~ N(0, 10^2)", integer=True,
                        low=0)
 
@@ -59,6 +62,26 @@ def render_rate(task: ThrowTask, frames: int = 30, width: int = 640, height: int
         return frames / (time.perf_counter() - t0)
 
 
+def warp_rate(task: ThrowTask, thetas: np.ndarray, repeats: int) -> dict:
+    """rewards() of the same task and throws on MuJoCo Warp: throws/s (best of ``repeats``
+    after a first call), the first call's extra time (kernel compilation, CUDA graph capture)
+    apart, and the largest differences from this task's rewards (float32 against float64)."""
+    import dataclasses
+
+    wtask = ThrowTask(dataclasses.replace(task.config, backend="warp"))
+    t_first = _time(lambda: wtask.rewards(thetas))
+    t_best = np.inf
+    for _ in range(repeats):
+        t_best = min(t_best, _time(lambda: wtask.rewards(thetas)))
+    a, b = wtask.rollout(thetas), task.rollout(thetas)
+    ok = ~(a.unstable | b.unstable)
+    return {"device": str(wtask.backend.device), "rewards_per_s": len(thetas) / t_best,
+            "first_call_s": t_first, "compile_s": max(0.0, t_first - t_best),
+            "landing_diff_mm": float(1e3 * np.linalg.norm(a.ball_final - b.ball_final,
+                                                          axis=1)[ok].max(initial=0.0)),
+            "reward_diff_rel": float(np.abs(a.reward / b.reward - 1)[ok].max(initial=0.0))}
+
+
 def run(task: ThrowTask, config: BenchConfig | None = None, **kwargs) -> dict:
     """Measure; ``config`` or the :class:`BenchConfig` fields as keywords."""
     if config is None:
@@ -67,6 +90,11 @@ def run(task: ThrowTask, config: BenchConfig | None = None, **kwargs) -> dict:
             raise InputError(f"unknown bench setting {', '.join(map(repr, unknown))}; valid: "
                              f"{', '.join(BenchConfig.__dataclass_fields__)}")
         config = BenchConfig(**kwargs)
+    if task.config.backend != "cpu":  # the bench's baselines are CPU runs: Warp goes beside them
+        import dataclasses
+
+        task = ThrowTask(dataclasses.replace(task.config, backend="cpu"))
+        config = dataclasses.replace(config, warp=True)
     batch, repeats = config.batch, config.repeats
     thetas = np.random.default_rng(config.seed).normal(0, 10, (batch, task.n_weights))
     release = task.config.release_step
@@ -114,6 +142,8 @@ def run(task: ThrowTask, config: BenchConfig | None = None, **kwargs) -> dict:
            "rewards_per_s": batch / t_rew, "bare_per_s": batch / t_bare,
            "loop_per_s": n_loop / t_loop, "ratio_bare": t_bare / t_rew,
            "ratio_loop": (batch / t_rew) / (n_loop / t_loop)}
+    if config.warp:
+        out["warp"] = warp_rate(task, thetas, repeats)
     if config.render:
         import os
 

@@ -106,6 +106,9 @@ def _bench_options(p) -> None:
                    help="timed repeats; the best is reported (default: 3)")
     _json_option(p)
     p.add_argument("--render", action="store_true", help="also measure rendered frames/s at 640x480")
+    p.add_argument("--warp", action="store_true",
+                   help="also measure the MuJoCo Warp backend (the [gpu] extra; on --warp-device, "
+                        "default the first CUDA device): throws/s, compile time apart")
 
 
 def _commands():
@@ -349,7 +352,8 @@ def _cmd_bench(a) -> int:
     from thrower import bench
     from thrower.task import ThrowTask
 
-    r = bench.run(ThrowTask(_task_config(a)), batch=a.batch, repeats=a.repeats, render=a.render)
+    task = ThrowTask(_task_config(a))
+    r = bench.run(task, batch=a.batch, repeats=a.repeats, render=a.render, warp=a.warp)
     if a.json:
         print(dumps(to_jsonable(r)))
         return 0
@@ -359,6 +363,12 @@ def _cmd_bench(a) -> int:
     print(f"  bare Batch.rollout   {r['bare_per_s']:10.0f} rollouts/s  (ratio {r['ratio_bare']:.2f})")
     print(f"  Python step loop     {r['loop_per_s']:10.1f} rollouts/s  (rewards() is "
           f"{r['ratio_loop']:.0f}x faster)")
+    if "warp" in r:
+        w = r["warp"]
+        print(f"  rewards() on Warp    {w['rewards_per_s']:10.0f} rollouts/s  ({w['device']}, float32; "
+              f"first call {w['first_call_s']:.1f} s: kernels and graph capture; largest "
+              f"difference from {task.config.backend}: landing {w['landing_diff_mm']:.3g} mm, "
+              f"reward {w['reward_diff_rel']:.2g} relative)")
     if "render_fps" in r:
         print(f"  offscreen rendering  {r['render_fps']:10.1f} frames/s at 640x480 "
               f"(MUJOCO_GL={r['gl']})")

@@ -181,3 +181,25 @@ def substeps_copy(m: mujoco.MjModel, substeps: int, dt: float) -> mujoco.MjModel
     r = copy.copy(m)
     r.opt.timestep = dt / substeps
     return r
+
+
+def distance(ball_pos: np.ndarray, target: np.ndarray, measure: str, release: int) -> np.ndarray:
+    """(B,) distance [m] of ball trajectories (B, steps, 2) to the target by ``measure``: the
+    last sample ("final"), the closest approach after the release ("closest"), or |x| where the
+    ball comes down through the target's height, linearly interpolated ("height"; the last
+    crossing, else the last sample)."""
+    d = ball_pos - target
+    if measure == "final":
+        return np.linalg.norm(d[:, -1], axis=-1)
+    after = d[:, release:]
+    if measure == "closest":
+        return np.linalg.norm(after, axis=-1).min(axis=1)
+    z = after[..., 1]
+    out = np.linalg.norm(d[:, -1], axis=-1)
+    for i in range(ball_pos.shape[0]):
+        cross = np.flatnonzero((z[i, :-1] > 0) & (z[i, 1:] <= 0))
+        if cross.size:
+            k = cross[-1]
+            s = z[i, k] / (z[i, k] - z[i, k + 1])
+            out[i] = abs(after[i, k, 0] + s * (after[i, k + 1, 0] - after[i, k, 0]))
+    return out

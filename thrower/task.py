@@ -436,24 +436,7 @@ class ThrowTask:
         return self.rollout(thetas).returns
 
     def _distance(self, ball_pos: np.ndarray) -> np.ndarray:
-        m = self.config.measure
-        d = ball_pos - self.target
-        if m == "final":
-            return np.linalg.norm(d[:, -1], axis=-1)
-        after = d[:, self.config.release_step :]
-        if m == "closest":
-            return np.linalg.norm(after, axis=-1).min(axis=1)
-        # height: x where the ball comes down through the target's height (last crossing)
-        z = ball_pos[:, self.config.release_step :, 1] - self.target[1]
-        out = np.linalg.norm(d[:, -1], axis=-1)
-        for i in range(ball_pos.shape[0]):
-            cross = np.flatnonzero((z[i, :-1] > 0) & (z[i, 1:] <= 0))
-            if cross.size:
-                k = cross[-1]
-                s = z[i, k] / (z[i, k] - z[i, k + 1])
-                x = after[i, k, 0] + s * (after[i, k + 1, 0] - after[i, k, 0])
-                out[i] = abs(x)
-        return out
+        return ph.distance(ball_pos, self.target, self.config.measure, self.config.release_step)
 
     def _check(self, thetas) -> np.ndarray:
         n = self.dmp.n_weights

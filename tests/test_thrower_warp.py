@@ -1,0 +1,82 @@
+"""thrower.warp_backend: the MuJoCo Warp backend, run on Warp's CPU device against the CPU
+backend (issue 21): the same landing points within 1 mm and rewards within 1e-3 relative, the
+same release; it never runs (nor imports warp) unless asked, and says so in one line where it
+cannot run. The comparisons compile Warp's kernels on first use (minutes on a 2-core machine,
+cached in ~/.cache/warp afterwards): they are marked slow."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from robokit.errors import InputError
+from thrower import ThrowTask
+from thrower.bench import accuracy_throws
+
+
+def test_the_warp_backend_is_not_imported_unless_asked():
+    code = ("import sys, numpy as np\n"
+            "from thrower import ThrowTask\n"
+            "ThrowTask(physics='fast', threads=1).rewards(np.zeros((2, 10)))\n"
+            "from thrower import cli\n"
+            "cli.build_parser()\n"
+            "bad = [m for m in ('warp', 'mujoco_warp', 'thrower.warp_backend') if m in sys.modules]\n"
+            "assert not bad, bad\n")
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=300)
+
+
+def test_without_the_extra_it_says_so(monkeypatch):
+    monkeypatch.setitem(sys.modules, "mujoco_warp", None)
+    monkeypatch.setitem(sys.modules, "warp", None)
+    task = ThrowTask(physics="fast", backend="warp")
+    with pytest.raises(InputError, match=r"not installed.*\[gpu\]") as exc:
+        task.rewards(np.zeros((1, 10)))
+    assert "\n" not in str(exc.value)
+
+
+def test_without_a_cuda_device_it_says_so():
+    pytest.importorskip("warp")
+    import warp as wp
+
+    if wp.get_cuda_device_count() > 0:
+        pytest.skip("this machine has a CUDA device")
+    with pytest.raises(InputError, match="no CUDA device.*--warp-device cpu") as exc:
+        ThrowTask(physics="fast", backend="warp").rewards(np.zeros((1, 10)))
+    assert "\n" not in str(exc.value)
+
+
+def test_cli_refuses_in_one_line(in_process):
+    pytest.importorskip("warp")
+    import warp as wp
+
+    if wp.get_cuda_device_count() > 0:
+        pytest.skip("this machine has a CUDA device")
+    rc, out, err = in_process("thrower", "rollout", "--backend", "warp", "--physics", "fast")
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "CUDA" in err, err
+
+
+def _homework_throws():
+    """The homework's groups, a few of each: mean policies, perturbations, random throws."""
+    g = accuracy_throws()
+    return np.concatenate([g["mean policies"][[0, 3, 6, 7, 8]], g["near them"][::45],
+                           g["sigma=100"][:4]])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("physics", ["fast", "accurate"])
+def test_warp_on_the_cpu_device_matches_the_cpu_backend(physics):
+    pytest.importorskip("mujoco_warp")
+    th = _homework_throws()
+    cpu = ThrowTask(physics=physics, threads=1).rollout(th)
+    warp = ThrowTask(physics=physics, backend="warp", warp_device="cpu").rollout(th)
+    assert not cpu.unstable.any() and not warp.unstable.any()
+    landing = np.linalg.norm(warp.ball_final - cpu.ball_final, axis=1)
+    assert landing.max() < 1e-3, landing
+    np.testing.assert_allclose(warp.reward, cpu.reward, rtol=1e-3)
+    # the release: held by the weld up to the release step, free flight after it, on both
+    rel = ThrowTask().config.release_step
+    np.testing.assert_allclose(warp.ball_pos, cpu.ball_pos, rtol=0, atol=1e-3)
+    vx = warp.ball_vel[:, rel + 1:, 0]
+    np.testing.assert_allclose(vx, vx[:, :1].repeat(vx.shape[1], 1), rtol=0, atol=1e-4)
+    assert np.abs(np.diff(warp.ball_vel[:, rel - 3:rel, 0], axis=1)).max() > 1e-2  # swung
