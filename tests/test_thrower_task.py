@@ -147,7 +147,7 @@ def test_accurate_scheme_by_hand():
     acc = ThrowTask(threads=1)
     s = acc.legs[0].run.substeps
     c = acc.legs[1].run.substeps
-    assert (s, c) == (3, 2)
+    assert (s, c) == (4, 2)
     fine = ThrowTask(physics="fast", substeps=s, threads=1).rollout(th)
     coarse = ThrowTask(physics="fast", substeps=c, threads=1).rollout(th)
     r = acc.rollout(th)
@@ -181,7 +181,7 @@ def test_parameters_come_from_the_model():
     a = m.actuator("shoulder")
     assert p.kp == -a.biasprm[1] == 1400.0 and p.kd == -a.biasprm[2] == pytest.approx(
         2 * math.sqrt(1400))
-    assert p.timestep == m.opt.timestep and p.substeps == round(0.01 / m.opt.timestep) == 3
+    assert p.timestep == m.opt.timestep and p.substeps == round(0.01 / m.opt.timestep) == 4
     assert ThrowTask(physics="reference").params.substeps == 32
     site = m.site("target").pos
     assert p.target == (site[0], site[2]) == (2.0, 1.0)

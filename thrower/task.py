@@ -40,8 +40,8 @@ BACKENDS = ("cpu", "warp")
 FAST_SUBSTEPS = 3
 """Substeps of ``physics='fast'``: one simulation at 0.01/3 s, the physics before issue 9."""
 DEFAULT_SUBSTEPS = {"fast": FAST_SUBSTEPS, "reference": ph.REFERENCE_SUBSTEPS}
-"""Substeps where ``ThrowConfig.substeps`` is None; ``accurate``: the model's timestep (0.01/3 s,
-and its partner at 0.01/2 s), chosen by measurement (``models/thrower/README.md``)."""
+"""Substeps where ``ThrowConfig.substeps`` is None; ``accurate``: the model's timestep (0.0025 s,
+4 substeps, and its partner at 2), chosen by measurement (``models/thrower/README.md``)."""
 
 
 @dataclass(frozen=True)
@@ -80,7 +80,7 @@ class ThrowConfig:
     substeps: int | None = option(None, help="physics steps per control step (the physics "
                                   "timestep is the DMP's dt / substeps); accurate also runs "
                                   "max(2, substeps // 2) and needs >= 3",
-                                  default_text="accurate: the model's timestep, 3 (and 2); fast: 3; "
+                                  default_text="accurate: the model's timestep, 4 (and 2); fast: 3; "
                                                "reference: 32",
                                   integer=True, low=1, nullable=True)
     threads: int = option(0, help="rollout threads of the cpu backend (0: all CPUs)",

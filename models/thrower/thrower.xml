@@ -18,14 +18,14 @@
   override it, and every other value here, through MjSpec: ThrowConfig fields left at None
   mean "this file's value").
 
-  Timing: control and logging at 100 Hz (0.01 s, the DMP's period); physics timestep 0.01/3 s
-  (3 substeps). thrower.task's default physics ("accurate") extrapolates the states of this run
+  Timing: control and logging at 100 Hz (0.01 s, the DMP's period); physics timestep 0.0025 s
+  (4 substeps). thrower.task's default physics ("accurate") extrapolates the states of this run
   and one at 0.005 s (Richardson), re-simulates the 40 ms before the release with RK4 and flies
   the ball in closed form; see README.md for the study against the converged reference.
 -->
 <mujoco model="thrower">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.0033333333333333335" integrator="implicitfast" gravity="0 0 -9.81">
+  <option timestep="0.0025" integrator="implicitfast" gravity="0 0 -9.81">
     <!-- one small constraint island at most (the weld): skip island discovery, ~10% faster -->
     <flag island="disable"/>
   </option>
