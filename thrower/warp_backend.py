@@ -21,6 +21,10 @@ line (:class:`robokit.errors.InputError`).
 
 from __future__ import annotations
 
+import contextlib
+import io
+import os
+import sys
 import time
 
 import mujoco
@@ -32,14 +36,32 @@ from thrower.physics import Run, Simulation, finish
 EXTRA = "pip install 'hw5-robot-learning[gpu]' (mujoco-warp 4.0.0)"
 
 
-def _import():
-    """warp and mujoco_warp, initialized quietly (Warp prints its devices, its kernel cache and
-    a CUDA driver warning where there is none)."""
-    import contextlib
-    import io
-
+@contextlib.contextmanager
+def _silenced():
+    """stdout and stderr off at the file-descriptor level (Warp's native code prints a CUDA
+    driver warning where there is none, and its devices and kernel cache on init)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    null = os.open(os.devnull, os.O_WRONLY)
     try:
+        os.dup2(null, 1)
+        os.dup2(null, 2)
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            yield
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, null):
+            os.close(fd)
+
+
+def _import():
+    """warp and mujoco_warp, initialized quietly."""
+    try:
+        with _silenced():
             import warp as wp
 
             wp.config.quiet = True
