@@ -95,3 +95,16 @@ def test_warp_rewards_within_1e_3_of_the_cpu_backend():
     cpu = ThrowTask(threads=1).rollout(th)
     warp = ThrowTask(backend="warp", warp_device="cpu").rollout(th)
     np.testing.assert_allclose(warp.reward, cpu.reward, rtol=1e-3)
+
+
+@pytest.mark.slow
+def test_bench_reports_warp_beside_the_cpu():
+    pytest.importorskip("mujoco_warp")
+    from thrower import bench
+
+    r = bench.run(ThrowTask(physics="fast", threads=1, warp_device="cpu"), batch=3, repeats=1,
+                  warp=True)
+    w = r["warp"]
+    assert w["device"] == "cpu" and w["rewards_per_s"] > 0 and w["first_call_s"] > 0
+    assert w["landing_diff_mm"] < 1.0 and w["reward_diff_rel"] < 5e-3
+    assert r["rewards_per_s"] > 0  # the CPU rows are still there
