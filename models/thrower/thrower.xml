@@ -19,8 +19,9 @@
   mean "this file's value").
 
   Timing: control and logging at 100 Hz (0.01 s, the DMP's period); physics timestep 0.0025 s
-  (4 substeps). thrower.task's default physics ("accurate") extrapolates the landing point and
-  the effort from this run and one at 0.005 s (Richardson); see README.md for the study.
+  (4 substeps). thrower.task's default physics ("accurate") extrapolates the states of this run
+  and one at 0.005 s (Richardson), re-simulates the 40 ms before the release with RK4 and flies
+  the ball in closed form; see README.md for the study against the converged reference.
 -->
 <mujoco model="thrower">
   <compiler angle="radian" autolimits="true"/>
