@@ -22,13 +22,16 @@ import os
 import re
 import signal
 import sys
+import threading
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from robokit import signals
 from robokit.config import floats  # noqa: F401  (re-exported for the CLIs)
 from robokit.errors import RobokitError
 from robokit.mujoco_warnings import quiet_mujoco
+from robokit.signals import Terminated  # noqa: F401  (re-exported)
 
 #: a number or a comma-separated list of numbers, possibly negative ("-1,0,2e3"): a value, not
 #: an option, so ``--theta -1,0,0`` works
@@ -37,10 +40,6 @@ _NEGATIVE = re.compile(rf"^-{_NUM}(,\s*-?{_NUM})*$")
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USER, EXIT_PIPE = 0, 1, 2, 141
 EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143
-
-
-class Terminated(BaseException):
-    """Raised in the main thread on SIGTERM, so cleanup runs as for Ctrl-C."""
 
 
 class Parser(argparse.ArgumentParser):
@@ -69,10 +68,6 @@ class Parser(argparse.ArgumentParser):
         self.exit(EXIT_USER, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def _on_sigterm(signum, frame):
-    raise Terminated()
-
-
 def _one_line(text: str, limit: int = 400) -> str:
     """One printable line: whitespace folded, control characters and raw bytes replaced."""
     line = " ".join(str(text).split())
@@ -83,17 +78,18 @@ def _one_line(text: str, limit: int = 400) -> str:
 def run(main: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None, prog: str,
         *, uses_mujoco: bool = True) -> int:
     """The entry point's wrapper: configure the process (headless GL, warnings, signals), run
-    ``main`` and turn every failure into an exit status and at most one line on stderr."""
-    from robokit import gl
-    from robokit.atomic import describe_os_error
+    ``main`` and turn every failure into an exit status and at most one line on stderr.
 
-    gl.setup()
-    previous = None
-    with contextlib.suppress(ValueError):  # not the main thread (tests calling main())
-        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    Each :class:`~robokit.errors.RobokitError` kind exits with its own status
+    (``exc.exit_status``) and one line ``PROG: KIND: message``; see the module docstring."""
+    previous = _handlers()
     env_warnings = os.environ.get("PYTHONWARNINGS")
-    os.environ["PYTHONWARNINGS"] = "ignore"  # worker processes (Ray) too
     try:
+        signals.install()  # raises a signal that came while the command's modules loaded
+        from robokit import gl
+
+        gl.setup()
+        os.environ["PYTHONWARNINGS"] = "ignore"  # worker processes (Ray) too
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # third-party warning text never reaches the terminal
             if uses_mujoco:
@@ -103,53 +99,105 @@ def run(main: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None,
             except SystemExit as exc:  # argparse: --help (0) or an error already printed (2)
                 status = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
             sys.stdout.flush()  # a full disk or a closed pipe on stdout is reported here
+            signals.check()
             return status
-    except RobokitError as exc:
-        _say(f"{prog}: error: {_one_line(exc)}")
-        return EXIT_USER
-    except BrokenPipeError:
-        _close_quietly()
-        return EXIT_PIPE
-    except MemoryError:
-        _say(f"{prog}: error: out of memory; ask for less work (fewer samples, a smaller map)")
-        return EXIT_USER
-    except OSError as exc:
-        _say(f"{prog}: error: {describe_os_error(exc)}")
-        return EXIT_USER
-    except KeyboardInterrupt:
-        _say(f"{prog}: interrupted")
-        return EXIT_INTERRUPTED
-    except Terminated:
-        _say(f"{prog}: terminated")
-        return EXIT_TERMINATED
-    except Exception as exc:  # noqa: BLE001 - the last resort: one line, not a traceback
-        if os.environ.get("ROBOKIT_DEBUG"):
-            raise
-        _say(f"{prog}: internal error: {type(exc).__name__}: {_one_line(exc)} (set "
-             "ROBOKIT_DEBUG=1 for the traceback; please report it)")
-        return EXIT_INTERNAL
+    except BaseException as exc:  # noqa: BLE001 - every failure is one line and a status
+        with signals.held(raise_at_end=False):  # a second signal cannot interrupt the report
+            status = _report(exc, prog)
+        signals.discard()
+        return status
     finally:
         if env_warnings is None:
             os.environ.pop("PYTHONWARNINGS", None)
         else:
             os.environ["PYTHONWARNINGS"] = env_warnings
-        if previous is not None:
-            with contextlib.suppress(ValueError):
-                signal.signal(signal.SIGTERM, previous)
+        _restore(previous)
         _flush_quietly()
+
+
+def _report(exc: BaseException, prog: str) -> int:
+    """The exit status for ``exc``, after its one line on stderr (re-raises with
+    ROBOKIT_DEBUG=1 set, and what is not an error: SystemExit)."""
+    from robokit.atomic import describe_os_error
+
+    if isinstance(exc, RobokitError):
+        _say(f"{prog}: {exc.kind}: {_one_line(exc)}")
+        return exc.exit_status
+    if isinstance(exc, BrokenPipeError):
+        _close_quietly()
+        return EXIT_PIPE
+    if isinstance(exc, MemoryError):
+        _say(f"{prog}: error: out of memory; ask for less work (fewer samples, a smaller map)")
+        return EXIT_USER
+    if isinstance(exc, OSError):
+        _say(f"{prog}: error: {describe_os_error(exc)}")
+        return EXIT_USER
+    if isinstance(exc, KeyboardInterrupt):
+        _say(f"{prog}: interrupted")
+        return EXIT_INTERRUPTED
+    if isinstance(exc, Terminated):
+        _say(f"{prog}: terminated")
+        return EXIT_TERMINATED
+    if isinstance(exc, Exception) and not os.environ.get("ROBOKIT_DEBUG"):
+        _say(f"{prog}: internal error: {type(exc).__name__}: {_one_line(exc)} (set "
+             "ROBOKIT_DEBUG=1 for the traceback; please report it)")
+        return EXIT_INTERNAL
+    raise exc
+
+
+def _handlers():
+    """The SIGINT and SIGTERM handlers now (None outside the main thread)."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+
+
+def _restore(handlers) -> None:
+    if handlers is None:
+        return
+    for signum, handler in zip((signal.SIGINT, signal.SIGTERM), handlers, strict=True):
+        with contextlib.suppress(ValueError, TypeError):
+            signal.signal(signum, handler if handler is not None else signal.SIG_DFL)
 
 
 def launch(load: Callable[[], Callable[[], int]], prog: str) -> int:
     """Run a command whose module is imported by ``load()`` (which returns its ``main``).
 
-    Ctrl-C while the modules load ends the command with one line and status 130 instead of
-    a traceback; everything after that is handled by :func:`run`."""
+    SIGINT and SIGTERM are held from the first line of the entry point (the modules load
+    whole: an interrupted import would be ``ImportError: initialization failed``), and raised
+    by :func:`run` as soon as it starts; a signal that comes after the command finished, while
+    the interpreter exits, still gives 130 / 143 and one line. So a command answers a signal
+    at any moment with exactly one line and 130 / 143."""
+    signals.hold_startup()
     try:
         main = load()
-    except KeyboardInterrupt:
+        status = main()
+    except KeyboardInterrupt:  # after run() returned, before the hold below
         _say(f"{prog}: interrupted")
         return EXIT_INTERRUPTED
-    return main()
+    except Terminated:
+        _say(f"{prog}: terminated")
+        return EXIT_TERMINATED
+    return _exit_status(status, prog)
+
+
+def _exit_status(status: int, prog: str) -> int:
+    """``status``, or 130 / 143 (one line) if a signal came while the command ended; signals
+    are then blocked until the process exits, so none is lost and none prints a traceback."""
+    signals.hold_startup()
+    with contextlib.suppress(AttributeError, ValueError, OSError):  # no pthread_sigmask
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        late = signal.sigpending() & {signal.SIGINT, signal.SIGTERM}
+        if late and signals.pending() is None:
+            signals._pending.append(signal.SIGTERM if signal.SIGTERM in late else signal.SIGINT)
+    signum = signals.discard()
+    if signum is None:
+        return status
+    if signum == signal.SIGTERM:
+        _say(f"{prog}: terminated")
+        return EXIT_TERMINATED
+    _say(f"{prog}: interrupted")
+    return EXIT_INTERRUPTED
 
 
 def _say(line: str) -> None:

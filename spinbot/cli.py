@@ -70,10 +70,9 @@ def _add_progress(p: argparse.ArgumentParser) -> None:
 
 
 def _add_ray(p: argparse.ArgumentParser, what: str) -> None:
-    p.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
-                   help=f"{what} on Ray, one shard per task: no value starts a local Ray on "
-                        "this machine's CPUs; 'auto' or an address joins a running cluster "
-                        "(RAY_ADDRESS is honoured) (default: here, without Ray)")
+    from robokit import cluster
+
+    cluster.add_option(p, f"{what}, one shard per task")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -152,7 +151,7 @@ def _generate(a) -> int:
     gen = from_args(GenerateConfig, a, overrides=from_args(ModelOverrides, a))
     shard_cfg = from_args(ShardConfig, a)
     progress = hcli.progress_enabled(a.progress)
-    if shard_cfg.sharded or a.ray is not None:
+    if shard_cfg.sharded or a.ray.ray:
         return _generate_shards(a, gen, shard_cfg, progress)
     from robokit.atomic import check_writable
     from spinbot.dataset import check_format, write_chunks
@@ -172,9 +171,9 @@ def _generate_shards(a, gen, shard_cfg, progress: bool) -> int:
 
     if a.out.suffix.lower() in (".txt", ".npz", ".csv", ".parquet"):
         raise InputError(f"{a.out}: a sharded dataset is a folder; give --out DIR/")
-    with _ray_mapper(a.ray, "generate") as mapper:
-        man = shards.generate_shards(a.out, gen, shard_cfg, mapper=mapper, progress=progress,
-                                     threads=1 if mapper is not None else None)
+    with a.ray.session():
+        man = shards.generate_shards(a.out, gen, shard_cfg, mapper=_mapper(a.ray, "generate"),
+                                     progress=progress, threads=1 if a.ray.ray else None)
     made = len(man["made_now"])
     kept = len(man["shards"]) - made
     print(f"wrote {man['rows']} samples ({gen.trajectories} x {gen.samples}) as "
@@ -190,29 +189,11 @@ def _task_name(task: dict) -> str:
     return Path(task.get("path", "?")).name
 
 
-class _ray_mapper:
-    """``map(fn, items)`` on Ray through robokit.cluster, or None (run here)."""
-
-    def __init__(self, address: str | None, what: str):
-        self.address, self.what, self._ctx = address, what, None
-
-    def __enter__(self):
-        if self.address is None:
-            return None
-        try:
-            from robokit import cluster
-        except ImportError:
-            raise InputError("--ray needs robokit.cluster (and Ray): pip install "
-                             "hw5-robot-learning[cluster]") from None
-        self._ctx = cluster.session(None if self.address == "local" else self.address)
-        self._ctx.__enter__()
-        return lambda fn, items: cluster.map_ordered(
-            fn, items, num_cpus=1, desc=f"{self.what} (ray)", name=_task_name)
-
-    def __exit__(self, *exc):
-        if self._ctx is not None:
-            return self._ctx.__exit__(*exc)
-        return False
+def _mapper(backend, what: str):
+    """The shards' ``map(fn, items)`` on Ray, or None (one after the other, here)."""
+    if not backend.ray:
+        return None
+    return backend.mapper(num_cpus=1, desc=f"{what} (ray)", name=_task_name)
 
 
 # ---------------------------------------------------------------- identify
@@ -239,7 +220,7 @@ def _identify(a) -> int:
     if sharded and a.plot is not None:
         raise InputError("--plot draws a dataset file; for a sharded dataset, identify "
                          "without --plot")
-    if not sharded and a.ray is not None:
+    if not sharded and a.ray.ray:
         raise InputError("--ray reads sharded datasets (a folder); this is a file")
     # the inputs first (cheap), then the output location, then the work
     if sharded:
@@ -253,8 +234,8 @@ def _identify(a) -> int:
         check_run_location(a.plot)
         check_writable(a.plot, folder=True)  # the run is built beside it
     if sharded:
-        with _ray_mapper(a.ray, "identify") as mapper:
-            f, result = _identify_shards(path, cfg, a.test, mapper)
+        with a.ray.session():
+            f, result = _identify_shards(path, cfg, a.test, _mapper(a.ray, "identify"))
     else:
         f, result = identify.identify(ds, cfg, test=test, test_label=a.test)
     result["path"] = str(path)

@@ -1,12 +1,10 @@
 """robokit.cli: the error contract every command shares (statuses, one line, cleanup)."""
 
 import errno
-import os
 import signal
 import subprocess
 import sys
 import textwrap
-import time
 
 import pytest
 
@@ -137,19 +135,36 @@ def test_mujoco_warnings_stay_off_the_terminal_and_the_folder(tmp_path):
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
 
 
-def test_startup_interrupt_is_one_line():
-    env = dict(os.environ)
+@pytest.mark.parametrize("signame, status, line", [("SIGINT", 130, "spinbot: interrupted"),
+                                                     ("SIGTERM", 143, "spinbot: terminated")])
+def test_a_signal_while_the_modules_load_is_held_then_one_line(signame, status, line):
+    """The imports finish (an interrupted extension import is "ImportError: initialization
+    failed"), then the command ends at once with the signal's status and one line."""
     code = ("import os, signal, sys, time\n"
-            "from robokit.cli import launch\n"
+            "from robokit.cli import launch, run\n"
             "def load():\n"
-            "    os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C while the modules load\n"
-            "    time.sleep(5)\n"
+            f"    os.kill(os.getpid(), signal.{signame})  # while the modules load\n"
+            "    import numpy, scipy.linalg  # extension modules initialise whole\n"
+            "    return lambda: run(lambda argv: print('ran') or 0, [], 'spinbot')\n"
             "sys.exit(launch(load, 'spinbot'))")
-    t0 = time.time()
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
-                       timeout=60)
-    assert time.time() - t0 < 30
-    assert r.returncode == EXIT_INTERRUPTED and r.stderr.strip() == "spinbot: interrupted"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert (r.returncode, r.stderr.strip(), r.stdout) == (status, line, "")
+
+
+def test_a_signal_after_the_command_finished_is_still_one_line():
+    code = ("import os, signal, sys\n"
+            "from robokit.cli import launch, run\n"
+            "def main(argv):\n"
+            "    return 0\n"
+            "def load():\n"
+            "    def go():\n"
+            "        status = run(main, [], 'gridworld')\n"
+            "        os.kill(os.getpid(), signal.SIGINT)  # after run(), before the exit\n"
+            "        return status\n"
+            "    return go\n"
+            "sys.exit(launch(load, 'gridworld'))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert (r.returncode, r.stderr.strip()) == (130, "gridworld: interrupted")
 
 
 def test_library_simulations_leave_no_mujoco_log(tmp_path):

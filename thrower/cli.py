@@ -170,6 +170,12 @@ def _theta(a, task) -> tuple[np.ndarray, str]:
     return np.zeros(task.n_weights), "theta = 0"
 
 
+def _ray(a) -> str | None | bool:
+    """``--ray`` as the thrower library takes it until it takes a Backend (False: here; None:
+    a local Ray or RAY_ADDRESS; a string: that address)."""
+    return a.ray.address if a.ray.ray else False
+
+
 def _progress(a) -> bool:
     return hcli.progress_enabled(a.progress)
 
@@ -210,7 +216,7 @@ def _cmd_train(a) -> int:
 
     cfg, task = from_args(SearchConfig, a), _task_config(a)
     with run_folder(a.out, configs={"search": cfg, "task": task}, command=a.command_line) as tmp:
-        s = experiments.train(tmp, cfg, task, ray=a.ray, progress=_progress(a))
+        s = experiments.train(tmp, cfg, task, ray=_ray(a), progress=_progress(a))
     print(f"{cfg.name}: final mean return {_g(s['final_mean_return'])}, best "
           f"{_g(s['best_return'])}, diverged {s['diverged_trials']}/{cfg.trials}, "
           f"{s['seconds']:.1f} s -> {a.out}")
@@ -244,7 +250,7 @@ def _sweep(a, parts: Sequence[str]) -> int:
     with run_folder(a.out, configs={"sweep": sweep, "task": task,
                                     "parts": {"parts": list(parts)}}, command=a.command_line) as tmp:
         try:
-            doc = experiments.homework(tmp, task, sweep, parts=parts, ray=a.ray,
+            doc = experiments.homework(tmp, task, sweep, parts=parts, ray=_ray(a),
                                        progress=_progress(a))
         except experiments.SweepFailed as exc:  # the finished configurations are in the folder
             failure, doc = exc, exc.doc
@@ -268,7 +274,7 @@ def _cmd_explore(a) -> int:
 
     cfg, task = from_args(exploration.ExploreConfig, a), _task_config(a)
     with run_folder(a.out, configs={"explore": cfg, "task": task}, command=a.command_line) as tmp:
-        res = exploration.compare(task, cfg, ray=a.ray, progress=_progress(a))
+        res = exploration.compare(task, cfg, ray=_ray(a), progress=_progress(a))
         exploration.write(tmp, res)
     for name, c in res["curves"].items():
         print(f"  {name:<9} space: mean return {c[:, 0].mean():.4g} -> {c[:, -1].mean():.4g}")
@@ -280,7 +286,7 @@ def _cmd_tune(a) -> int:
     from thrower import tune
 
     cfg, task = from_args(tune.TuneConfig, a), _task_config(a)
-    ray = None if a.ray is cluster.NO_RAY else a.ray
+    ray = a.ray.address if a.ray.ray else None  # tune always runs on Ray
     with run_folder(a.out, configs={"tune": cfg, "task": task}, command=a.command_line) as tmp:
         res = tune.run(cfg, task, ray=ray, progress=_progress(a))
         tune.write(tmp, res)
