@@ -67,6 +67,11 @@ def _configs(a):
 
 
 def _finish(sol) -> int:
+    if sol.stationary_from is not None:
+        print(f"{PROG}: note: the policy is stationary from {sol.stationary_from} steps left on "
+              f"(every state gains the same per step); steps {sol.stationary_from}.."
+              f"{sol.steps_left} follow from it exactly, without computing them",
+              file=sys.stderr)
     if sol.converged:
         return 0
     print(f"{PROG}: warning: not converged: {sol.reason}", file=sys.stderr)

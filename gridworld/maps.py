@@ -10,6 +10,7 @@ allowed and ignored; ``#`` starts a comment line):
 from __future__ import annotations
 
 import os
+import stat
 from pathlib import Path
 
 import numpy as np
@@ -41,8 +42,10 @@ def parse_map(text: str, source: str = "<map>") -> np.ndarray:
     """Parse map text into a (rows, cols) array of one-character symbols.
 
     Raises InputError naming the line and column of an unknown symbol, and rejecting empty or
-    ragged maps.
+    ragged maps, and text that is not a string.
     """
+    if not isinstance(text, str):
+        raise InputError(f"{source}: map text must be a string, got {type(text).__name__}")
     grid = _parse_fast(text)
     if grid is not None:
         return grid
@@ -108,25 +111,44 @@ def _parse_checked(text: str, source: str) -> np.ndarray:
 
 
 def load_map(path: str | os.PathLike | None) -> np.ndarray:
-    """The apartment (``None``) or a map file."""
+    """The apartment (``None``) or a map file. A pipe, a FIFO or a process substitution
+    (``--map <(cat m.txt)``) is read once, as it comes; a regular file is size-checked first."""
     if path is None:
         return parse_map(APARTMENT, "apartment")
-    from robokit import memory
-
+    if not isinstance(path, (str, os.PathLike)):
+        raise InputError(f"a map is a file path, got {type(path).__name__} {path!r}")
     path = Path(path)
-    if path.is_dir():
-        raise InputError(f"{path}: is a folder, not a map file")
-    if not path.is_file():
-        raise InputError(f"{path}: no such map file")
-    # parsing holds the text, its cells and the (rows, cols) grid: about 10 bytes per byte
-    memory.check(10 * path.stat().st_size, f"reading the map {path}")
     try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{path}: not a text file ({exc.reason})") from exc
+        st = path.stat()
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such map file") from None
     except OSError as exc:
         raise InputError(f"{path}: cannot read the map ({exc.strerror})") from exc
-    return parse_map(text, str(path))
+    if stat.S_ISDIR(st.st_mode):
+        raise InputError(f"{path}: is a folder, not a map file")
+    return parse_map(_read_text(path, st), str(path))
+
+
+def _read_text(path: Path, st: os.stat_result) -> str:
+    """The text of ``path``, read once (a pipe cannot be read twice), within the memory the
+    machine has: parsing holds the text, its cells and the grid, about 10 bytes per byte."""
+    from robokit import memory
+
+    what = f"reading the map {path}"
+    if stat.S_ISREG(st.st_mode):
+        memory.check(10 * st.st_size, what)
+    limit = int(memory.FRACTION * memory.available_bytes() / 10)
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(limit + 1)
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read the map ({exc.strerror})") from exc
+    if len(data) > limit:
+        memory.check(10 * len(data), what)  # refuses, naming the size
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not a text file ({exc.reason})") from exc
 
 
 def reward_grid(grid: np.ndarray, rewards: dict | None = None) -> np.ndarray:

@@ -51,6 +51,9 @@ class Solution:
     reason: str | None = None
     panels: dict[int, np.ndarray] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
+    #: finite horizons: steps left from which on the policy is stationary (the solver stopped
+    #: there; later steps follow exactly: same policy, values + gain per step); None: no stop
+    stationary_from: int | None = None
 
     @property
     def grid(self) -> np.ndarray:
@@ -117,7 +120,7 @@ def solve(model: ModelConfig, config: SolveConfig, *, m: mdp.GridMDP | None = No
                                      progress=progress)
         i = res.index(k)
         out = dict(values=res.values[i], policy=res.policy[i], n_optimal=res.n_optimal[i],
-                   steps_left=k,
+                   steps_left=k, stationary_from=res.stationary_from,
                    panels={s: res.policy[res.index(s)].reshape(shape) for s in extra})
     else:
         method = config.method

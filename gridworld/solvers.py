@@ -72,6 +72,9 @@ class FiniteResult:
     policy: np.ndarray  # (len(steps), S) int8
     n_optimal: np.ndarray  # (len(steps), S) int8
     horizon: int
+    #: steps left from which on the policy is stationary and the values grow by the gain per
+    #: step (the solver stopped there and extrapolated the kept steps beyond); None: computed
+    stationary_from: int | None = None
 
     def index(self, k: int | None = None) -> int:
         k = self.horizon if k is None else k
@@ -93,14 +96,33 @@ def finite_horizon_bytes(n_states: int, n_kept: int, itemsize: int = 8) -> int:
     return n_kept * n_states * (itemsize + 2) + n_states * itemsize * (5 + 5 + 5) + 2 * n_states
 
 
+#: check for a stationary policy every this many steps
+STATIONARY_EVERY = 32
+#: the increments V_k - V_{k-1} count as uniform when their spread is below this many units
+#: in the last place of the values
+STATIONARY_ULPS = 64
+
+
 def finite_horizon(mdp: GridMDP, horizon: int = 15, tie_tol: float = TIE_TOL,
-                   keep_all: bool = True, *, keep=None, progress: bool = False) -> FiniteResult:
+                   keep_all: bool = True, *, keep=None, progress: bool = False,
+                   stationary: bool = True) -> FiniteResult:
     """Finite-horizon value iteration (backward induction) for T = ``horizon`` rewards.
 
     Values and policies are kept at the steps left in ``keep`` (default: every step when
     ``keep_all``, else T only): O(S) memory per kept step, O(S) working memory, whatever T.
     Between kept steps a step is the fused backup of :class:`gridworld.mdp.FusedBackup`;
     at a kept step the (A, S) table gives the policy and the ties.
+
+    ``stationary``: every :data:`STATIONARY_EVERY` steps, when the increment
+    d = V_k - V_{k-1} is the same in every state (to :data:`STATIONARY_ULPS` units in the last
+    place), every later step adds the same d (the rows of P sum to one, so
+    max_a P_a (V + c) = max_a P_a V + c): the greedy policy and its ties no longer change and
+    V_K = V_{k+1} + (K - k - 1) d. The solver stops there (``stationary_from`` = k + 1) and
+    fills the kept steps beyond, so T = 1e8 costs what the first few hundred steps cost.
+    A long solve shows a progress bar (``progress``).
+
+    The loop is one step per iteration of simple array operations; a helper per phase would
+    only pass the same six arrays around, so it stays one function.
     """
     if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
         raise InputError(f"horizon must be an integer >= 1, got {horizon!r}")
@@ -130,6 +152,7 @@ def finite_horizon(mdp: GridMDP, horizon: int = 15, tie_tol: float = TIE_TOL,
         values[0], policy[0], n_opt[0] = mdp.rewards, 4, mdp.n_actions
         nxt_keep = next(kept, None)
     bar = _progress(progress, horizon - 1, "backward induction")
+    stationary_from = None
     for k in range(2, horizon + 1):
         cur, new = pads[k % 2], pads[(k + 1) % 2]
         cur.fill_border()
@@ -146,9 +169,38 @@ def finite_horizon(mdp: GridMDP, horizon: int = 15, tie_tol: float = TIE_TOL,
             fused.max_expected(cur, new.inner, add=r2)
         if bar is not None:
             bar.update(1)
+        if (stationary and nxt_keep is not None and k % STATIONARY_EVERY == 0
+                and _uniform_increment(new.inner, cur.inner)):
+            stationary_from = k + 1
+            _extrapolate(mdp, new, cur, tie_tol, k, nxt_keep, kept, values, policy, n_opt)
+            break
     if bar is not None:
         bar.close()
-    return FiniteResult(steps, values, policy, n_opt, horizon)
+    return FiniteResult(steps, values, policy, n_opt, horizon, stationary_from)
+
+
+def _uniform_increment(v_new: np.ndarray, v_old: np.ndarray) -> bool:
+    """V_k - V_{k-1} the same in every state, to :data:`STATIONARY_ULPS` ulps of the values."""
+    d = v_new - v_old
+    scale = max(1.0, float(np.abs(v_new).max()))
+    return float(d.max() - d.min()) <= STATIONARY_ULPS * np.finfo(v_new.dtype).eps * scale
+
+
+def _extrapolate(mdp: GridMDP, new, cur, tie_tol: float, k: int, nxt_keep, kept,
+                 values, policy, n_opt) -> None:
+    """Fill the kept steps K > k from V_k (``new``) and the uniform increment d = V_k -
+    V_{k-1}: the policy and ties of step k + 1, values V_{k+1} + (K - k - 1) d."""
+    gain = float(np.mean(new.inner - cur.inner))
+    new.fill_border()
+    q = mdp.expected_padded(new)
+    q += mdp.rewards
+    pi, n, v = greedy(q, tie_tol)
+    del q
+    while nxt_keep is not None:
+        i, step = nxt_keep
+        values[i] = v + (step - k - 1) * gain
+        policy[i], n_opt[i] = pi, n
+        nxt_keep = next(kept, None)
 
 
 def _progress(enabled: bool, total: int, desc: str):

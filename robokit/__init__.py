@@ -10,6 +10,8 @@ environment variable, no matplotlib backend, no output. Entry points configure (
 from robokit.errors import InputError, RobokitError
 from robokit.paths import model_path
 
+#: the project's one version: pyproject.toml reads it (hatch's dynamic version), every package
+#: re-exports it, run.json records it
 __version__ = "0.2.0"
 
 __all__ = ["InputError", "RobokitError", "__version__", "model_path"]

@@ -13,6 +13,7 @@ import errno
 import json
 import math
 import os
+import stat
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -62,6 +63,23 @@ def os_reason(exc: OSError) -> str:
     }.get(exc.errno, (exc.strerror or str(exc)).lower())
 
 
+def output_target(path: str | os.PathLike) -> tuple[Path, bool]:
+    """Where an output for ``path`` goes, and whether it is written *into* (True: a device, a
+    FIFO, a pipe or a socket, also behind a link such as ``/dev/stdout`` or ``>(cat)``, which
+    is opened as given) rather than replaced by a renamed file (False: a regular file, or a
+    new one; a symbolic link is followed, and the link stays)."""
+    path = Path(path)
+    try:
+        st = os.stat(path)  # follows links, the kernel's magic ones (/proc/self/fd/1) too
+    except OSError:
+        st = None
+    if st is not None and not (stat.S_ISREG(st.st_mode) or stat.S_ISDIR(st.st_mode)):
+        return path, True
+    if path.is_symlink():
+        path = Path(os.path.realpath(path))
+    return path, False
+
+
 def check_writable(path: str | os.PathLike, *, folder: bool = False) -> Path:
     """Fail now, in one line, if ``path`` cannot be written (before any work is done).
 
@@ -70,10 +88,9 @@ def check_writable(path: str | os.PathLike, *, folder: bool = False) -> Path:
     path = Path(path)
     if str(path) in ("", "."):
         raise InputError("an empty output path")
-    if path.is_symlink():
-        path = Path(os.path.realpath(path))
-    if not folder and path.exists() and not path.is_file() and not path.is_dir():
-        return path  # a device or a FIFO: written into, not replaced (see atomic_path)
+    path, into = output_target(path)
+    if into and not folder:
+        return path  # a device or a pipe: written into, not replaced (see atomic_path)
     if folder:
         if path.exists() and not path.is_dir():
             raise InputError(f"{path}: exists and is a file, not a folder")
@@ -98,15 +115,14 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     path = Path(path)
     if str(path) in ("", "."):
         raise InputError("an empty output path")
-    if path.is_symlink():  # write where the link points; the link stays a link
-        path = Path(os.path.realpath(path))
-    if path.is_dir():
-        raise InputError(f"{path}: is a folder, not a file")
-    if path.exists() and not path.is_file():
-        # a device, a FIFO or a socket (/dev/null, /dev/full, a named pipe): write into it, as a
-        # plain open() would, instead of replacing the node by a regular file
+    path, into = output_target(path)  # a symbolic link: written where it points; it stays
+    if into:
+        # a device, a FIFO, a pipe or a socket (/dev/null, /dev/full, /dev/stdout, >(cat)):
+        # write into it, as a plain open() would, instead of replacing the node by a file
         yield path
         return
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder, not a file")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except FileExistsError as exc:

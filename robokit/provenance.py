@@ -13,8 +13,13 @@ PACKAGES = ("hw5-robot-learning", "mujoco", "dm-control", "numpy", "scipy", "mat
 
 def versions(packages=PACKAGES) -> dict[str, str | None]:
     """Installed versions of the project and its main dependencies (None: not installed)."""
+    from robokit import __version__
+
     out: dict[str, str | None] = {"python": platform.python_version()}
     for pkg in packages:
+        if pkg == "hw5-robot-learning":  # the source's version, not a stale install's metadata
+            out[pkg] = __version__
+            continue
         try:
             out[pkg] = im.version(pkg)
         except im.PackageNotFoundError:

@@ -44,8 +44,22 @@ def _record(configs: dict[str, Any] | None) -> dict:
     return out
 
 
+def target(out: str | os.PathLike) -> Path:
+    """Where a run for ``out`` goes: ``out`` itself, or where it points when it is a symbolic
+    link (the link stays and the run is written through it)."""
+    out = Path(out)
+    if out.is_symlink():
+        return Path(os.path.realpath(out))
+    return out
+
+
 def check_run_location(out: Path) -> None:
-    """One line now if ``out`` cannot become a run folder."""
+    """One line now if ``out`` cannot become a run folder (before any work is done)."""
+    out = target(out)
+    if out.name in ("", ".", "..") or _holds_cwd(out):
+        raise InputError(f"{out}: a run folder is replaced as a whole, so it cannot be the "
+                         "current folder or one above it; give a new folder name (e.g. --out "
+                         "run1)")
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is a file, not a run folder")
     if out.is_dir() and not (out / RUN_FILE).is_file():
@@ -58,13 +72,22 @@ def check_run_location(out: Path) -> None:
                              "folder); choose a new or empty folder")
 
 
+def _holds_cwd(out: Path) -> bool:
+    """``out`` is the current folder or one of its ancestors (it cannot be renamed away)."""
+    try:
+        here, there = Path.cwd().resolve(), out.resolve()
+    except OSError:
+        return False
+    return here == there or there in here.parents
+
+
 @contextlib.contextmanager
 def run_folder(out: str | os.PathLike, *, configs: dict[str, Any] | None = None,
                command: list[str] | None = None, extra: dict | None = None) -> Iterator[Path]:
     """Build a run folder in a temporary folder beside ``out``; move it into place on success."""
     from robokit import provenance
 
-    out = Path(out)
+    out = target(out)
     check_run_location(out)
     parent = out.parent
     try:
@@ -96,7 +119,10 @@ def run_folder(out: str | os.PathLike, *, configs: dict[str, Any] | None = None,
             write_json(tmp / RUN_FILE, record)
             _swap(tmp, out)
         except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
+            from robokit import signals
+
+            with signals.held(raise_at_end=False):  # a second Ctrl-C cannot leave half of it
+                shutil.rmtree(tmp, ignore_errors=True)
             raise
 
 

@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
+import tempfile
 import time
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 import numpy as np
 
-from robokit.atomic import atomic_path
+from robokit.atomic import atomic_path, output_target
 from robokit.errors import InputError
 from robokit.gl import HINT
 
@@ -56,25 +58,103 @@ def renderer(model, width: int, height: int, tile: bool = False) -> Iterator:
 
 
 def write(path: str | os.PathLike, frames: Iterable[np.ndarray], fps: float) -> dict:
-    """Write frames (H, W, 3 uint8) to an MP4 or GIF atomically; returns count and timing."""
+    """Write frames (H, W, 3 uint8) to an MP4 or GIF atomically; returns count and timing.
+
+    The contract of every other output holds: a failure (a full disk included) is one error,
+    the target is left as it was and the temporary file removed; an MP4 that ffmpeg could not
+    finish (it does not report it) is detected by its box structure and refused. A device or
+    a pipe (``/dev/stdout``, ``>(cat)``) gets the finished video copied into it."""
+    path = check_path(path)
+    t0 = time.perf_counter()
+    _, into = output_target(path)
+    if into:
+        with tempfile.TemporaryDirectory(prefix="robokit-video-") as folder:
+            tmp = Path(folder) / f"video{path.suffix.lower()}"
+            n = _encode(tmp, path, frames, fps)
+            try:
+                with open(tmp, "rb") as src, open(path, "wb") as dst:
+                    shutil.copyfileobj(src, dst, 1 << 20)
+            except OSError as exc:
+                raise OSError(exc.errno, exc.strerror, str(path)) from None
+    else:
+        with atomic_path(path) as tmp:
+            n = _encode(Path(tmp), path, frames, fps)
+    return {"path": str(path), "frames": n, "seconds": time.perf_counter() - t0}
+
+
+def _encode(tmp: Path, path: Path, frames: Iterable[np.ndarray], fps: float) -> int:
+    """Encode ``frames`` into the regular file ``tmp`` (for ``path``); the frame count."""
     import imageio.v2 as imageio
 
-    path = check_path(path)
-    n, t0 = 0, time.perf_counter()
-    with atomic_path(path) as tmp:
-        if path.suffix.lower() == ".mp4":
-            w = imageio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", quality=8,
-                                   macro_block_size=16, pixelformat="yuv420p",
-                                   ffmpeg_log_level="error")
-        else:
-            w = imageio.get_writer(tmp, format="GIF", mode="I", duration=1000.0 / fps, loop=0)
+    n = 0
+    mp4 = path.suffix.lower() == ".mp4"
+    if mp4:
+        w = imageio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", quality=8,
+                               macro_block_size=16, pixelformat="yuv420p",
+                               ffmpeg_log_level="quiet")
+    else:
+        w = imageio.get_writer(tmp, format="GIF", mode="I", duration=1000.0 / fps, loop=0)
+    try:
+        for f in frames:
+            w.append_data(np.asarray(f, dtype=np.uint8))
+            n += 1
+        _close(w)
+    except OSError as exc:  # name the video, not imageio's temporary file or nothing
+        with contextlib.suppress(Exception):
+            _close(w)
+        raise OSError(exc.errno, exc.strerror, str(path)) from None
+    except BaseException:
+        with contextlib.suppress(Exception):
+            _close(w)
+        raise
+    if mp4:
+        _check_mp4(tmp, path)
+    return n
+
+
+def _close(writer) -> None:
+    """Close an imageio writer once: a failed close is not retried by its ``__del__`` (which
+    would print a traceback at exit)."""
+    try:
+        writer.close()
+    except BaseException:
+        plugin = getattr(writer, "instance", None)  # imageio's v3 plugin (Pillow for GIF)
+        with contextlib.suppress(Exception):
+            plugin.images_to_write.clear()  # its __del__ would save them again
+        with contextlib.suppress(Exception):
+            plugin.request.finish()
+        raise
+    finally:
+        with contextlib.suppress(AttributeError):
+            writer.closed = True
+
+
+def _check_mp4(tmp: Path, path: Path) -> None:
+    """Refuse an MP4 whose top-level boxes do not fill the file or lack ``moov`` (the index
+    ffmpeg writes last): what a full disk leaves, with ffmpeg exiting quietly."""
+    size, pos, kinds = tmp.stat().st_size, 0, set()
+    with open(tmp, "rb") as fh:
+        while pos < size:
+            fh.seek(pos)
+            head = fh.read(16)
+            if len(head) < 8:
+                break
+            box, kind = int.from_bytes(head[:4], "big"), head[4:8]
+            if box == 1 and len(head) == 16:
+                box = int.from_bytes(head[8:16], "big")
+            elif box == 0:
+                box = size - pos
+            if box < 8:
+                break
+            kinds.add(kind)
+            pos += box
+    if pos != size or not {b"ftyp", b"moov", b"mdat"} <= kinds:
         try:
-            for f in frames:
-                w.append_data(np.asarray(f, dtype=np.uint8))
-                n += 1
-        finally:
-            w.close()
-    return {"path": str(path), "frames": n, "seconds": time.perf_counter() - t0}
+            full = os.statvfs(tmp.parent).f_bavail == 0
+        except OSError:
+            full = False
+        why = "no space left on device" if full else "ffmpeg could not finish it"
+        raise InputError(f"{path}: the video was not written completely ({why})")
 
 
 def overlay(img: np.ndarray, lines: list[str], color=(255, 255, 255)) -> np.ndarray:
