@@ -153,6 +153,9 @@ def session(address: str | None = None, *, num_cpus: int | None = None,
     if num_cpus is not None and (isinstance(num_cpus, bool) or not isinstance(num_cpus, int)
                                  or num_cpus < 1):
         raise InputError(f"num_cpus must be an integer >= 1, got {num_cpus!r}")
+    # Ray's C++ core installs a failure signal handler that prints a stack dump on SIGTERM and
+    # aborts (status 134); this project's handlers answer signals (read when Ray is imported)
+    os.environ.setdefault("RAY_DISABLE_FAILURE_SIGNAL_HANDLER", "1")
     ray = require_ray()
     if ray.is_initialized():
         t0 = time.perf_counter()
