@@ -8,13 +8,12 @@ values with the same messages.
 from __future__ import annotations
 
 import argparse
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 from gridworld.maps import SYMBOLS
 from gridworld.mdp import Noise
-from robokit.config import option
+from robokit.config import bounds, check_fields, is_int, option, within
 from robokit.errors import InputError
 
 METHODS = ("value", "policy", "policy-iterative", "qlearning")
@@ -23,21 +22,9 @@ TIE_TOL = 1e-9
 JSON_MAX_CELLS = 100_000
 
 
-def _is_number(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool)
-
-
-def _is_int(x) -> bool:
-    return isinstance(x, int) and not isinstance(x, bool)
-
-
 def _need(ok: bool, message: str) -> None:
     if not ok:
         raise InputError(message)
-
-
-def _finite(x) -> bool:
-    return _is_number(x) and math.isfinite(x)
 
 
 def parse_reward(text: str) -> tuple[str, float]:
@@ -54,11 +41,16 @@ def parse_reward(text: str) -> tuple[str, float]:
 
 def _tie_tol():
     return option(TIE_TOL, help="actions whose values are within this fraction of the largest "
-                                "|value| of the best count as tied, in [0, 1)", unit="1")
+                                "|value| of the best count as tied, in [0, 1)", unit="1",
+                  low=0, high=1, high_open=True)
 
 
-def _check_tie_tol(x) -> None:
-    _need(_finite(x) and 0 <= x < 1, f"--tie-tol must be a number in [0, 1), got {x!r}")
+def _seed(text: str):
+    return option(0, help=text, integer=True, low=0)
+
+
+def _count(default: int, text: str, unit: str | None = None):
+    return option(default, help=text, unit=unit, integer=True, low=1)
 
 
 @dataclass(frozen=True)
@@ -70,10 +62,11 @@ class ModelConfig:
     stochastic: bool = option(False, help="noisy actions: intended move, perpendicular slips "
                                           "or no move (--p-intended, --p-perpendicular, --p-stay)")
     p_intended: float = option(0.7, help="noisy model: probability of the intended move",
-                               unit="1")
+                               unit="1", low=0, high=1)
     p_perpendicular: float = option(0.1, help="noisy model: probability of each of the two "
-                                              "perpendicular moves", unit="1")
-    p_stay: float = option(0.1, help="noisy model: probability of not moving", unit="1")
+                                              "perpendicular moves", unit="1", low=0, high=1)
+    p_stay: float = option(0.1, help="noisy model: probability of not moving", unit="1", low=0,
+                           high=1)
     rewards: tuple[tuple[str, float], ...] = option(
         (), help="override a symbol's reward, e.g. C=-500 (repeatable)", parse=parse_reward,
         metavar="SYM=VALUE", flag="--reward", cli=False)
@@ -84,6 +77,7 @@ class ModelConfig:
             object.__setattr__(self, "map", Path(self.map))
         _need(isinstance(self.stochastic, bool),
               f"stochastic must be True or False, got {self.stochastic!r}")
+        check_fields(self)
         self.noise_model()  # validates the probabilities (also when --stochastic is off)
         rewards = tuple(tuple(r) for r in self.rewards)
         object.__setattr__(self, "rewards", rewards)
@@ -92,7 +86,8 @@ class ModelConfig:
             sym, val = pair
             _need(sym in SYMBOLS, f"--reward: unknown symbol {sym!r}; valid: "
                                   f"{' '.join(SYMBOLS)} ({', '.join(SYMBOLS.values())})")
-            _need(_finite(val), f"--reward {sym}: the reward must be a finite number, got {val!r}")
+            _need(within(val, bounds(finite=True)),
+                  f"--reward {sym}: the reward must be a finite number, got {val!r}")
 
     def noise_model(self) -> Noise:
         return Noise(self.p_intended, self.p_perpendicular, self.p_stay)
@@ -112,49 +107,40 @@ class SolveConfig:
     """The problem and its solver: finite horizon (--horizon) or discounted (--gamma)."""
 
     horizon: int | None = option(None, help="finite horizon T: the number of rewards collected",
-                                 unit="steps", default_text="none; give --horizon or --gamma")
+                                 unit="steps", default_text="none; give --horizon or --gamma",
+                                 integer=True, low=1, nullable=True)
     gamma: float | None = option(None, help="discount factor in [0, 1)", unit="1",
-                                 default_text="none; give --horizon or --gamma")
+                                 default_text="none; give --horizon or --gamma", low=0, high=1,
+                                 high_open=True, nullable=True)
     method: str = option("value", choices=METHODS,
                          help="solver: value iteration, policy iteration (exact sparse solve "
                               "or iterative evaluation), Q-learning; finite horizons: value")
     tol: float = option(1e-8, help="value iteration: stop when the sup-norm change of V is "
-                                   "below this (> 0)", unit="value units")
-    max_iter: int = option(100_000, help="value and policy iteration: the iteration cap; "
-                                         "stopping there is reported as not converged (exit "
-                                         "status 3)")
-    sweeps: int = option(3000, help="Q-learning: sweeps over all (state, action) pairs")
-    seed: int = option(0, help="Q-learning: seed of the sampled transitions (>= 0)")
+                                   "below this (> 0)", unit="value units", low=0, low_open=True)
+    max_iter: int = _count(100_000, "value and policy iteration: the iteration cap; stopping "
+                                    "there is reported as not converged (exit status 3)")
+    sweeps: int = _count(3000, "Q-learning: sweeps over all (state, action) pairs")
+    seed: int = _seed("Q-learning: seed of the sampled transitions (>= 0)")
     steps_left: int | None = option(None, help="finite horizon: report the policy with this "
                                                "many steps left, in 1..T", unit="steps",
-                                    default_text="T")
+                                    default_text="T", integer=True, low=1, nullable=True)
     tie_tol: float = _tie_tol()
 
     def __post_init__(self):
         h, g = self.horizon, self.gamma
         _need((h is None) != (g is None),
               "give exactly one of --horizon (finite) and --gamma (discounted)")
+        check_fields(self)
         if h is not None:
-            _need(_is_int(h) and h >= 1, f"--horizon must be an integer >= 1, got {h!r}")
             _need(self.method == "value", f"--method {self.method} is for discounted problems; "
                                           "finite horizons use value")
             k = self.steps_left
-            _need(k is None or (_is_int(k) and 1 <= k <= h),
+            _need(k is None or k <= h,
                   f"--steps-left must be an integer in 1..{h} (the horizon), got {k!r}")
         else:
-            _need(_finite(g) and 0 <= g < 1, f"--gamma must be in [0, 1), got {g!r}")
             _need(self.steps_left is None, "--steps-left is for finite horizons (--horizon)")
         _need(self.method in METHODS, f"--method must be one of {', '.join(METHODS)}, "
                                       f"got {self.method!r}")
-        _need(_finite(self.tol) and self.tol > 0,
-              f"--tol must be a finite number > 0, got {self.tol!r}")
-        _need(_is_int(self.max_iter) and self.max_iter >= 1,
-              f"--max-iter must be an integer >= 1, got {self.max_iter!r}")
-        _need(_is_int(self.sweeps) and self.sweeps >= 1,
-              f"--sweeps must be an integer >= 1, got {self.sweeps!r}")
-        _need(_is_int(self.seed) and self.seed >= 0,
-              f"--seed must be an integer >= 0, got {self.seed!r}")
-        _check_tie_tol(self.tie_tol)
 
     @property
     def finite(self) -> bool:
@@ -179,16 +165,14 @@ class HorizonConfig:
     state: tuple[int, int] = option(
         (9, 4), help="the state ROW,COL, rows and columns counted from 1 (as the homework)",
         parse=lambda s: parse_state(s), metavar="ROW,COL")
-    max_horizon: int = option(30, help="largest T swept", unit="steps")
+    max_horizon: int = _count(30, "largest T swept", unit="steps")
     tie_tol: float = _tie_tol()
 
     def __post_init__(self):
         st = self.state
-        _need(isinstance(st, tuple) and len(st) == 2 and all(_is_int(x) for x in st),
+        _need(isinstance(st, tuple) and len(st) == 2 and all(is_int(x) for x in st),
               f"--state must be ROW,COL (two integers counted from 1), got {st!r}")
-        _need(_is_int(self.max_horizon) and self.max_horizon >= 1,
-              f"--max-horizon must be an integer >= 1, got {self.max_horizon!r}")
-        _check_tie_tol(self.tie_tol)
+        check_fields(self)
 
 
 def parse_state(text: str) -> tuple[int, int]:
@@ -204,17 +188,13 @@ def parse_state(text: str) -> tuple[int, int]:
 class BenchConfig:
     """The benchmark: finite-horizon value iteration on a random noisy map."""
 
-    size: int = option(1000, help="the map is SIZE x SIZE cells")
-    horizon: int = option(15, help="T", unit="steps")
-    repeats: int = option(3, help="timings are the best of this many runs (>= 1)")
-    seed: int = option(0, help="seed of the random map (>= 0)")
+    size: int = _count(1000, "the map is SIZE x SIZE cells")
+    horizon: int = _count(15, "T", unit="steps")
+    repeats: int = _count(3, "timings are the best of this many runs (>= 1)")
+    seed: int = _seed("seed of the random map (>= 0)")
 
     def __post_init__(self):
-        for name in ("size", "horizon", "repeats"):
-            v = getattr(self, name)
-            _need(_is_int(v) and v >= 1, f"--{name} must be an integer >= 1, got {v!r}")
-        _need(_is_int(self.seed) and self.seed >= 0,
-              f"--seed must be an integer >= 0, got {self.seed!r}")
+        check_fields(self)
 
 
 @dataclass(frozen=True)
@@ -253,16 +233,12 @@ class PlotConfig:
 class RandomMapConfig:
     """The random map: the apartment's symbol frequencies, independent per cell."""
 
-    rows: int = option(1000, help="rows of the map", unit="cells")
-    cols: int = option(1000, help="columns of the map", unit="cells")
-    seed: int = option(0, help="seed of the random symbols (>= 0)")
+    rows: int = _count(1000, "rows of the map", unit="cells")
+    cols: int = _count(1000, "columns of the map", unit="cells")
+    seed: int = _seed("seed of the random symbols (>= 0)")
     out: Path | None = option(None, help="the map file to write (replaced atomically)",
                               parse=Path, metavar="FILE", default_text="required")
 
     def __post_init__(self):
-        for name in ("rows", "cols"):
-            v = getattr(self, name)
-            _need(_is_int(v) and v >= 1, f"--{name} must be an integer >= 1, got {v!r}")
-        _need(_is_int(self.seed) and self.seed >= 0,
-              f"--seed must be an integer >= 0, got {self.seed!r}")
+        check_fields(self)
         _need(self.out is not None, "gridworld random-map needs --out FILE")

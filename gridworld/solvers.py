@@ -21,6 +21,7 @@ import numpy as np
 
 from gridworld.mdp import FusedBackup, GridMDP, PaddedGrid
 from robokit import memory
+from robokit.config import check_value
 from robokit.errors import InputError
 
 TIE_TOL = 1e-9
@@ -124,9 +125,7 @@ def finite_horizon(mdp: GridMDP, horizon: int = 15, tie_tol: float = TIE_TOL,
     The loop is one step per iteration of simple array operations; a helper per phase would
     only pass the same six arrays around, so it stays one function.
     """
-    if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
-        raise InputError(f"horizon must be an integer >= 1, got {horizon!r}")
-    horizon = int(horizon)
+    horizon = int(check_value("horizon", horizon, integer=True, low=1))
     _check_tie_tol(tie_tol)
     if keep is None:
         steps = tuple(range(1, horizon + 1)) if keep_all else (horizon,)
@@ -212,9 +211,7 @@ def _progress(enabled: bool, total: int, desc: str):
 
 
 def _check_tie_tol(tie_tol: float) -> None:
-    if (isinstance(tie_tol, bool) or not isinstance(tie_tol, (int, float, np.floating))
-            or not (math.isfinite(tie_tol) and 0 <= tie_tol < 1)):
-        raise InputError(f"tie tolerance must be a number in [0, 1), got {tie_tol!r}")
+    check_value("tie_tol (the tie tolerance)", tie_tol, low=0, high=1, high_open=True)
 
 
 @dataclass
@@ -230,15 +227,11 @@ class DiscountedResult:
 
 
 def _check_gamma(gamma: float) -> None:
-    if (isinstance(gamma, bool) or not isinstance(gamma, (int, float, np.floating))
-            or not (math.isfinite(gamma) and 0 <= gamma < 1)):
-        raise InputError(f"gamma must be a number in [0, 1), got {gamma!r}")
+    check_value("gamma", gamma, low=0, high=1, high_open=True)
 
 
 def _check_count(value, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise InputError(f"{name} must be an integer >= 1, got {value!r}")
-    return int(value)
+    return int(check_value(name, value, integer=True, low=1))
 
 
 def discounted_bytes(n_states: int, method: str, itemsize: int = 8) -> int:
@@ -265,9 +258,7 @@ def value_iteration(mdp: GridMDP, gamma: float = 0.8, tol: float = 1e-8,
     """Discounted value iteration until the sup-norm change is below ``tol``, at most
     ``max_iter`` sweeps; ``converged`` says which of the two ended it."""
     _check_gamma(gamma)
-    if isinstance(tol, bool) or not isinstance(tol, (int, float, np.floating)) or not (
-            math.isfinite(tol) and tol > 0):
-        raise InputError(f"tol must be a finite number > 0, got {tol!r}")
+    check_value("tol", tol, low=0, low_open=True)
     max_iter = _check_count(max_iter, "max_iter")
     _check_tie_tol(tie_tol)
     memory.check(discounted_bytes(mdp.n_states, "value", mdp.rewards.itemsize),

@@ -232,8 +232,15 @@ def add_video_args(p: argparse.ArgumentParser, stride: int, stride_help: str) ->
     """--out, --width, --height, --stride, --no-text for the render commands."""
     p.add_argument("--out", type=Path, required=True,
                    help="video file: .mp4 (H.264) or .gif")
-    p.add_argument("--width", type=int, default=640, help="pixels, a multiple of 16 (default: 640)")
-    p.add_argument("--height", type=int, default=480,
+    from robokit.config import bounded
+
+    def pixels(flag: str):
+        return bounded(int, flag, integer=True, low=16, high=16384)
+
+    p.add_argument("--width", type=pixels("--width"), default=640,
+                   help="pixels, a multiple of 16 (default: 640)")
+    p.add_argument("--height", type=pixels("--height"), default=480,
                    help="pixels, a multiple of 16 (default: 480)")
-    p.add_argument("--stride", type=int, default=stride, help=f"{stride_help} (default: {stride})")
+    p.add_argument("--stride", type=bounded(int, "--stride", integer=True, low=1), default=stride,
+                   help=f"{stride_help} (default: {stride})")
     p.add_argument("--no-text", action="store_true", help="no text overlay")

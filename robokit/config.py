@@ -65,12 +65,30 @@ def option(default: Any = _MISSING, *, factory: Callable[[], Any] | None = None,
     meta = {"help": help, "unit": unit, "choices": tuple(choices) if choices is not None else None,
             "n": n, "parse": parse, "metavar": metavar, "flag": flag, "cli": cli,
             "default_text": default_text,
-            "bounds": {"integer": integer, "finite": finite or low is not None or high is not None,
-                       "low": low, "high": high, "low_open": low_open, "high_open": high_open,
-                       "nullable": nullable}}
+            "bounds": bounds(integer=integer, finite=finite, low=low, high=high,
+                             low_open=low_open, high_open=high_open, nullable=nullable)}
     if factory is not None:
         return dataclasses.field(default_factory=factory, metadata=meta)
     return dataclasses.field(default=default, metadata=meta)
+
+
+def bounds(*, integer: bool = False, finite: bool = False, low: float | None = None,
+           high: float | None = None, low_open: bool = False, high_open: bool = False,
+           nullable: bool = False) -> dict:
+    """A bounds record as :func:`option` stores it (a limit implies ``finite``)."""
+    return {"integer": integer, "finite": finite or low is not None or high is not None,
+            "low": low, "high": high, "low_open": low_open, "high_open": high_open,
+            "nullable": nullable}
+
+
+def check_value(name: str, x: Any, **bounds_: Any) -> Any:
+    """``x`` if it satisfies the bounds (the keywords of :func:`option`), else InputError
+    in the message format of :func:`check_fields`: for a function's arguments, where no config
+    field declares them (``check_value("max_iter", n, integer=True, low=1)``)."""
+    b = bounds(**bounds_)
+    if not within(x, b):
+        raise InputError(f"{name} must be {describe_bounds(b)}, got {x!r}")
+    return x
 
 
 def is_int(x: Any) -> bool:
@@ -182,6 +200,21 @@ def _parser_for(name: str, tp: Any, meta: dict) -> Callable[[str], Any] | None:
             k = None if Ellipsis in args else len(args)
             return lambda s: tuple(floats(s, k, name))
     return None
+
+
+def bounded(kind: type, name: str, **bounds_: Any) -> Callable[[str], Any]:
+    """An argparse ``type``: text -> ``kind`` within the bounds (the keywords of
+    :func:`option`), for the few options that are not config fields
+    (``type=bounded(int, "--batch", integer=True, low=1)``)."""
+    parse = _number(kind, name)
+
+    def checked(s: str):
+        x = parse(s)
+        b = bounds(**bounds_)
+        if not within(x, b):  # argparse names the option: "argument --batch: must be ..."
+            raise argparse.ArgumentTypeError(f"must be {describe_bounds(b)}, got {x!r}")
+        return x
+    return checked
 
 
 def _number(kind: type, name: str) -> Callable[[str], Any]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import shutil
 import tempfile
@@ -36,6 +37,19 @@ def check_path(path: str | os.PathLike) -> Path:
     return path
 
 
+#: the longest frame a GIF holds (a 16-bit count of centiseconds)
+GIF_MAX_FRAME_S = 655.35
+
+
+def check_fps(fps: float, path: str | os.PathLike = "video") -> None:
+    """Refuse a frame rate the format cannot hold (before anything is rendered)."""
+    if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
+        raise InputError(f"{path}: frames per second must be a finite number > 0, got {fps!r}")
+    if Path(path).suffix.lower() == ".gif" and 1.0 / fps > GIF_MAX_FRAME_S:
+        raise InputError(f"{path}: one frame every {1.0 / fps:.4g} s; a GIF frame lasts at most "
+                         f"{GIF_MAX_FRAME_S} s: use a smaller --stride")
+
+
 @contextlib.contextmanager
 def renderer(model, width: int, height: int, tile: bool = False) -> Iterator:
     """A mujoco.Renderer that is closed explicitly; a clear error when no GL backend works.
@@ -65,6 +79,7 @@ def write(path: str | os.PathLike, frames: Iterable[np.ndarray], fps: float) -> 
     finish (it does not report it) is detected by its box structure and refused. A device or
     a pipe (``/dev/stdout``, ``>(cat)``) gets the finished video copied into it."""
     path = check_path(path)
+    check_fps(fps, path)
     t0 = time.perf_counter()
     _, into = output_target(path)
     if into:

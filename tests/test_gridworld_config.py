@@ -53,7 +53,7 @@ def test_defaults_and_records():
     (SolveConfig, {"gamma": 0.5, "tie_tol": math.nan}, "--tie-tol"),
     (SolveConfig, {"gamma": 0.5, "tie_tol": 1.0}, "--tie-tol"),
     (ModelConfig, {"p_stay": 0.3}, "sum to 1"),
-    (ModelConfig, {"p_intended": math.nan}, ">= 0"),
+    (ModelConfig, {"p_intended": math.nan}, "--p-intended must be a finite number in"),
     (ModelConfig, {"rewards": [("X", 1.0)]}, "unknown symbol 'X'"),
     (ModelConfig, {"rewards": [("T", math.inf)]}, "finite"),
     (ModelConfig, {"rewards": [("T",)]}, "SYMBOL, VALUE"),

@@ -20,7 +20,7 @@ import numpy as np
 from robokit import cli as hcli
 from robokit import cluster
 from robokit.atomic import dumps, to_jsonable
-from robokit.config import add_options, from_args
+from robokit.config import add_options, bounded, from_args
 from robokit.errors import InputError
 from robokit.runfolder import run_folder
 
@@ -35,14 +35,9 @@ def _ints(text: str) -> list[int]:
         raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
-    return v
+def _count(flag: str):
+    """An option's integer >= 1, by robokit.config's bounds."""
+    return bounded(int, flag, integer=True, low=1)
 
 
 # ---------------------------------------------------------------------------- option groups
@@ -101,8 +96,9 @@ def _view_options(p) -> None:
 
 
 def _bench_options(p) -> None:
-    p.add_argument("--batch", type=_positive_int, default=250, help="rollouts per call (default: 250)")
-    p.add_argument("--repeats", type=_positive_int, default=3,
+    p.add_argument("--batch", type=_count("--batch"), default=250,
+                   help="rollouts per call (default: 250)")
+    p.add_argument("--repeats", type=_count("--repeats"), default=3,
                    help="timed repeats; the best is reported (default: 3)")
     _json_option(p)
     p.add_argument("--render", action="store_true", help="also measure rendered frames/s at 640x480")
