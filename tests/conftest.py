@@ -24,6 +24,26 @@ def run_cli(module: str, *args: str, cwd=None, check=False) -> subprocess.Comple
     return proc
 
 
+def run_in_process(module: str, *args, check=False) -> subprocess.CompletedProcess:
+    """``module``'s command run by its ``main`` in this process (as :func:`run_cli` runs it in
+    a new one, about 1 s of start-up saved per call): the same CompletedProcess fields."""
+    import contextlib
+    import importlib
+    import io
+
+    main = importlib.import_module(f"{module}.cli").main
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            rc = main([str(a) for a in args])
+        except SystemExit as exc:  # argparse
+            rc = exc.code
+    proc = subprocess.CompletedProcess([module, *map(str, args)], rc, out.getvalue(), err.getvalue())
+    if check and rc != 0:
+        raise AssertionError(f"{module} {' '.join(map(str, args))} failed:\n{proc.stdout}\n{proc.stderr}")
+    return proc
+
+
 @pytest.fixture
 def course_data() -> Path:
     from spinbot.data import course_data_path

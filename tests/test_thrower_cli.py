@@ -136,8 +136,10 @@ def test_explore_small(thrower, tmp_path):
     (["explore", "--out", "o", "--sigma", "1e9"], "unstable"),
     (["tune", "--out", "o", "--methods", "pg,sgd"], "methods must be some of pg, cmaes"),
     (["tune", "--out", "o", "--budget", "10"], "budget must be >= 100"),
-    (["bench", "--repeats", "0"], "must be >= 1"),
-    (["bench", "--batch", "0"], "must be >= 1"),
+    (["bench", "--repeats", "0"], "--repeats: must be an integer >= 1, got 0"),
+    (["bench", "--batch", "0"], "--batch: must be an integer >= 1, got 0"),
+    (["render", "--out", "v.gif", "--stride", "0"], "--stride: must be an integer >= 1"),
+    (["render", "--out", "v.gif", "--width", "8"], "--width: must be an integer in [16, 16384]"),
     (["render", "--out", "v.mp4", "--grid"], "--grid needs --iterations"),
     (["render", "--out", "v.mp4", "--iterations", "1,x"], "comma-separated integers"),
 ])
@@ -172,12 +174,11 @@ def test_view_without_a_display_says_to_render(thrower, monkeypatch):
     assert len(err.strip().splitlines()) == 1
 
 
-def test_a_bad_ray_address_is_one_line(tmp_path):
-    # in a process of its own: in this one a test session's Ray may run (and would be reused)
-    r = subprocess.run([sys.executable, "-m", "thrower", "train", "--out", str(tmp_path / "o"),
-                        "--ray", "nohost"], capture_output=True, text=True, timeout=120)
-    assert r.returncode == 2 and "expected 'auto', HOST:PORT" in r.stderr
-    assert len(r.stderr.strip().splitlines()) == 1 and not list(tmp_path.iterdir())
+def test_a_bad_ray_address_is_one_line(thrower, tmp_path):
+    # refused as the arguments are parsed, before any Ray (this process's included) is used
+    rc, _, err = thrower("train", "--out", tmp_path / "o", "--ray", "nohost")
+    assert rc == 2 and "expected 'auto', HOST:PORT" in err
+    assert len(err.strip().splitlines()) == 1 and not list(tmp_path.iterdir())
 
 
 def test_module_entry_point(tmp_path):
