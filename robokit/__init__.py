@@ -7,6 +7,7 @@ environment variable, no matplotlib backend, no output. Entry points configure (
 :func:`robokit.cli.run` and :func:`robokit.gl.setup`).
 """
 
+from robokit import _entry  # noqa: F401  (signals held while a command starts; see there)
 from robokit.errors import InputError, RobokitError
 from robokit.paths import model_path
 

@@ -90,7 +90,7 @@ def run(main: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None,
 
         gl.setup()
         os.environ["PYTHONWARNINGS"] = "ignore"  # worker processes (Ray) too
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), signals.imports_held():
             warnings.simplefilter("ignore")  # third-party warning text never reaches the terminal
             if uses_mujoco:
                 quiet_mujoco()

@@ -25,8 +25,6 @@ afterwards::
 
 from __future__ import annotations
 
-from typing import Any
-
 
 class RobokitError(Exception):
     """Base class of every error this project raises on purpose.
@@ -39,7 +37,7 @@ class RobokitError(Exception):
     #: how the CLI line names the error kind (``PROG: KIND: message``)
     kind = "error"
 
-    def __init__(self, *args: Any, partial: tuple | list | None = None):
+    def __init__(self, *args: object, partial: tuple | list | None = None):
         super().__init__(*args)
         self._partial = tuple(partial) if partial is not None else ()
 

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import threading
 from collections.abc import Iterator
 
@@ -86,6 +87,10 @@ def hold_startup() -> None:
     _depth += 1
     signal.signal(signal.SIGINT, _handler)
     signal.signal(signal.SIGTERM, _handler)
+    early = sys.modules.get("robokit._entry")
+    if early is not None and early.EARLY:  # signals from before this module was imported
+        _pending.extend(early.EARLY)
+        early.EARLY.clear()
 
 
 def pending() -> int | None:
@@ -126,6 +131,41 @@ def discard() -> int | None:
     signum = pending()
     _pending.clear()
     return signum
+
+
+@contextlib.contextmanager
+def imports_held() -> Iterator[None]:
+    """Within the block every ``import`` statement of the main thread holds SIGINT / SIGTERM
+    until the outermost import is done, then raises a held one: an extension module whose
+    initialisation is interrupted fails as ``ImportError: initialization failed``, and one
+    interrupted inside pybind11 makes the interpreter kill itself with SIGINT at exit, whatever
+    the exit status was. (``builtins.__import__`` is wrapped for the block; the imports a
+    command does lazily, inside functions, are covered.)"""
+    import builtins
+
+    original = builtins.__import__
+    if not _main_thread() or getattr(original, "_robokit_held", False):
+        yield
+        return
+
+    def held_import(*args, **kwargs):
+        global _depth
+        if not _main_thread():
+            return original(*args, **kwargs)
+        _depth += 1
+        try:
+            return original(*args, **kwargs)
+        finally:
+            _depth -= 1
+            if _depth == 0:
+                check()
+
+    held_import._robokit_held = True
+    builtins.__import__ = held_import
+    try:
+        yield
+    finally:
+        builtins.__import__ = original
 
 
 def restore_after(fn, *args, **kwargs):
