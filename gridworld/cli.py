@@ -17,9 +17,10 @@ from dataclasses import fields
 
 from robokit import cli as hcli
 from robokit.config import add_options, from_args
+from robokit.errors import NotConverged
 
 PROG = "gridworld"
-NOT_CONVERGED = 3
+NOT_CONVERGED = NotConverged.exit_status  # 3 (docs/errors.md)
 
 
 def _add_rewards(p) -> None:

@@ -7,10 +7,13 @@ Exit statuses (the README lists them):
   location that cannot be written, a full disk, work too big for the machine. One line on
   stderr, ``PROG: error: ...``, no traceback.
 * 3 — done, but not converged (an iterative solver hit its cap; ``gridworld solve``): results
-  written, one warning line.
+  written, one warning line (:class:`robokit.errors.NotConverged`).
+* 4 — Ray failed (:class:`robokit.errors.ClusterError`): a task failed after every retry.
+* 5 — a numerical failure (:class:`robokit.errors.NumericalError`), e.g. a singular matrix.
 * 1 — an internal error (a bug): one line naming the exception; set ``ROBOKIT_DEBUG=1`` to see
   the traceback.
-* 130 — interrupted (Ctrl-C); 143 — terminated (SIGTERM). Partial outputs are removed.
+* 130 — interrupted (Ctrl-C); 143 — terminated (SIGTERM), at any moment (see
+  :mod:`robokit.signals`). Partial outputs are removed.
 * 141 — the reader of the output went away (a closed pipe, e.g. ``| head -1``): quietly.
 """
 

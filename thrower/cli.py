@@ -21,11 +21,11 @@ from robokit import cli as hcli
 from robokit import cluster
 from robokit.atomic import dumps, to_jsonable
 from robokit.config import add_options, bounded, from_args
-from robokit.errors import InputError
+from robokit.errors import ClusterError, InputError, NotConverged
 from robokit.runfolder import run_folder
 
 PROG = "thrower"
-EXIT_NOT_CONVERGED = 3  # done, but every trial diverged (docs/errors.md)
+EXIT_NOT_CONVERGED = NotConverged.exit_status  # 3: done, but every trial diverged (docs/errors.md)
 
 
 def _ints(text: str) -> list[int]:
@@ -251,9 +251,9 @@ def _sweep(a, parts: Sequence[str]) -> int:
         except experiments.SweepFailed as exc:  # the finished configurations are in the folder
             failure, doc = exc, exc.doc
     _print_sweep(doc, a.out)
-    if failure is not None:
-        raise InputError(f"{failure} (the configurations that finished are in {a.out}; "
-                         "summary.json lists the failed trials)")
+    if failure is not None:  # Ray trials failed: exit status 4
+        raise ClusterError(f"{failure} (the configurations that finished are in {a.out}; "
+                           "summary.json lists the failed trials)")
     return 0
 
 
