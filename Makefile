@@ -1,10 +1,11 @@
-# Two entry points: `make demo` and `make test`. Both work from a clean clone.
+# Entry points: `make demo`, `make test` (every test: CI) and `make test-quick` (the tests not
+# marked slow, ray or render: under a minute). All work from a clean clone.
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test
+.PHONY: demo test test-quick
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -20,3 +21,7 @@ demo: $(STAMP)
 test: $(STAMP)
 	bash scripts/gl-check.sh
 	$(PY) -m pytest -q
+
+# the quick loop while editing: no slow, Ray or rendering tests (markers in pyproject.toml)
+test-quick: $(STAMP)
+	$(PY) -m pytest -q -m "not slow and not ray and not render"

@@ -127,14 +127,18 @@ def finite_horizon(mdp: GridMDP, horizon: int = 15, tie_tol: float = TIE_TOL,
     """
     horizon = int(check_value("horizon", horizon, integer=True, low=1))
     _check_tie_tol(tie_tol)
+    s = mdp.n_states
     if keep is None:
+        n_kept = horizon if keep_all else 1
+        memory.check(finite_horizon_bytes(s, n_kept, mdp.rewards.itemsize),  # before the tuple
+                     f"finite horizon T = {horizon} on {mdp.shape[0]} x {mdp.shape[1]} cells, "
+                     f"keeping {n_kept} steps")
         steps = tuple(range(1, horizon + 1)) if keep_all else (horizon,)
     else:
         steps = tuple(sorted({int(k) for k in keep}))
         bad = [k for k in steps if not 1 <= k <= horizon]
         if bad or not steps:
             raise InputError(f"steps left to keep must be in 1..{horizon}, got {list(keep)}")
-    s = mdp.n_states
     memory.check(finite_horizon_bytes(s, len(steps), mdp.rewards.itemsize),
                  f"finite horizon T = {horizon} on {mdp.shape[0]} x {mdp.shape[1]} cells, "
                  f"keeping {len(steps)} steps")

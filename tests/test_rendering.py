@@ -8,6 +8,8 @@ import pytest
 from robokit import gl
 from tests.conftest import run_cli
 
+pytestmark = pytest.mark.render
+
 
 def test_backend_choice(monkeypatch):
     monkeypatch.delenv("MUJOCO_GL", raising=False)

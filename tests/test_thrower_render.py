@@ -7,6 +7,8 @@ import pytest
 from thrower import ThrowTask
 from thrower.render import render_grid, render_throws, target_pixel, video_fps
 
+pytestmark = pytest.mark.render
+
 
 @pytest.fixture(scope="module")
 def good_theta():

@@ -8,6 +8,8 @@ from thrower import tune
 from thrower.search import run_many
 from thrower.task import ThrowTask
 
+pytestmark = [pytest.mark.ray, pytest.mark.slow]
+
 
 def test_tune_rows_are_the_settings_run_here(ray_session, tmp_path):
     cfg = tune.TuneConfig(budget=100, samples=1, trials=1, seed=4)

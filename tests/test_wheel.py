@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -29,12 +31,35 @@ def wheel_env(tmp_path_factory):
     site = Path(subprocess.check_output(
         [str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], text=True
     ).strip())
-    (site / "zz_deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
-    return py, tmp
+    # (every site folder of the test environment, with its own .pth files: a virtual
+    # environment may reach its packages through one)
+    deps = [sysconfig.get_paths()["purelib"], *(p for p in sys.path if p.endswith("site-packages"))]
+    (site / "zz_deps.pth").write_text("".join(f"import site; site.addsitedir({p!r})\n"
+                                              for p in dict.fromkeys(deps)))
+    return py, tmp, wheels[0]
+
+
+def test_the_wheel_carries_the_one_version(wheel_env):
+    """The wheel's metadata, the installed package's __version__ and the source's agree."""
+    import zipfile
+
+    import robokit
+
+    py, tmp, wheel = wheel_env
+    assert f"-{robokit.__version__}-" in wheel.name
+    with zipfile.ZipFile(wheel) as z:
+        meta = next(n for n in z.namelist() if n.endswith(".dist-info/METADATA"))
+        assert f"Version: {robokit.__version__}\n" in z.read(meta).decode()
+    code = ("import importlib.metadata as m, robokit, spinbot, gridworld, thrower, robolearn; "
+            "print(m.version('hw5-robot-learning'), robokit.__version__, spinbot.__version__, "
+            "gridworld.__version__, thrower.__version__, robolearn.__version__)")
+    out = subprocess.run([str(py), "-c", code], cwd=tmp, capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == [robokit.__version__] * 6
 
 
 def test_wheel_finds_models_outside_repo(wheel_env):
-    py, tmp = wheel_env
+    py, tmp, _ = wheel_env
     work = tmp / "elsewhere"
     work.mkdir()
     code = ("import robokit, spinbot, robokit.paths as p; print(robokit.__file__); print(p.models_dir())")
