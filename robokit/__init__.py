@@ -4,7 +4,9 @@ Model files, the project's errors, atomic output, command lines generated from c
 dataclasses, headless GL selection, video writing and figure saving. It imports no domain
 package (``spinbot``, ``gridworld``, ``thrower``), and importing it changes nothing: no
 environment variable, no matplotlib backend, no output. Entry points configure (see
-:func:`robokit.cli.run` and :func:`robokit.gl.setup`).
+:func:`robokit.cli.run` and :func:`robokit.gl.setup`). The one exception is the project's own
+command processes (``spinbot ...``, ``python -m thrower ...``): there SIGINT / SIGTERM are held
+from this first line until the command runs (:mod:`robokit._entry`).
 """
 
 from robokit import _entry  # noqa: F401  (signals held while a command starts; see there)
