@@ -17,6 +17,10 @@ ROOT = Path(__file__).resolve().parents[1]
 #: are marked ``ray`` by the fixture; whole files set ``pytestmark`` themselves.
 SLOW = {
     "test_architecture.py::test_a_notebook_keeps_its_matplotlib_backend",
+    "test_error_corpus_paths.py::test_a_symlink_to_a_run_folder_stays_a_link",
+    "test_error_corpus_paths.py::test_a_port_that_is_not_ray_fails_fast_in_one_line",
+    "test_error_corpus_paths.py::test_a_closed_pipe_on_an_output_is_quiet",
+    "test_robokit_signals.py::test_only_the_project_s_command_processes_hold_signals_at_start",
     "test_architecture.py::test_importing_a_package_changes_nothing",
     "test_cluster.py::test_an_unreachable_cluster_is_one_line_not_a_hang",
     "test_cluster.py::test_results_come_back_in_item_order",
@@ -83,8 +87,11 @@ def pytest_collection_modifyitems(config, items):
         name = item.nodeid.split("[")[0].removeprefix("tests/")
         if name in SLOW:
             item.add_marker(pytest.mark.slow)
-        if "ray_session" in getattr(item, "fixturenames", ()):
+        fixtures = getattr(item, "fixturenames", ())
+        if "ray_session" in fixtures:
             item.add_marker(pytest.mark.ray)
+        if item.nodeid.startswith("tests/test_report.py") and "results" in fixtures:
+            item.add_marker(pytest.mark.slow)  # its module fixture runs every command (60 s)
 
 
 def run_cli(module: str, *args: str, cwd=None, check=False) -> subprocess.CompletedProcess:
