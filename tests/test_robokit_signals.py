@@ -70,11 +70,12 @@ def test_without_the_project_s_handlers_nothing_changes():
     with signals.held():
         assert signals._depth == 0
     r = _python("""
-        import os, signal
+        import os, signal, time
         from robokit import signals
         try:
             with signals.held():
                 os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(5)  # the default handler raises in here
                 print("not held")
         except KeyboardInterrupt:
             print("raised at once")
