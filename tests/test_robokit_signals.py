@@ -19,13 +19,14 @@ def _python(code: str) -> subprocess.CompletedProcess:
 
 def test_held_signals_are_raised_at_the_check_and_at_the_end():
     r = _python("""
-        import os, signal
+        import os, signal, time
         from robokit import signals
         signals.install()
         log = []
         try:
             with signals.held():
                 os.kill(os.getpid(), signal.SIGTERM)  # inside a "long C call"
+                time.sleep(0.2)  # the handler runs here and only records it
                 log.append("still running")
                 assert signals.pending() == signal.SIGTERM
                 signals.check()
