@@ -20,12 +20,12 @@ import numpy as np
 from robokit import cli as hcli
 from robokit import cluster
 from robokit.atomic import dumps, to_jsonable
-from robokit.config import add_options, from_args
-from robokit.errors import InputError
+from robokit.config import add_options, bounded, from_args
+from robokit.errors import ClusterError, InputError, NotConverged
 from robokit.runfolder import run_folder
 
 PROG = "thrower"
-EXIT_NOT_CONVERGED = 3  # done, but every trial diverged (docs/errors.md)
+EXIT_NOT_CONVERGED = NotConverged.exit_status  # 3: done, but every trial diverged (docs/errors.md)
 
 
 def _ints(text: str) -> list[int]:
@@ -35,14 +35,9 @@ def _ints(text: str) -> list[int]:
         raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
-    return v
+def _count(flag: str):
+    """An option's integer >= 1, by robokit.config's bounds."""
+    return bounded(int, flag, integer=True, low=1)
 
 
 # ---------------------------------------------------------------------------- option groups
@@ -101,8 +96,9 @@ def _view_options(p) -> None:
 
 
 def _bench_options(p) -> None:
-    p.add_argument("--batch", type=_positive_int, default=250, help="rollouts per call (default: 250)")
-    p.add_argument("--repeats", type=_positive_int, default=3,
+    p.add_argument("--batch", type=_count("--batch"), default=250,
+                   help="rollouts per call (default: 250)")
+    p.add_argument("--repeats", type=_count("--repeats"), default=3,
                    help="timed repeats; the best is reported (default: 3)")
     _json_option(p)
     p.add_argument("--render", action="store_true", help="also measure rendered frames/s at 640x480")
@@ -185,6 +181,12 @@ def _stable(task, thetas) -> object:
     return r
 
 
+def _ray(a) -> str | None | bool:
+    """``--ray`` as the thrower library takes it until it takes a Backend (False: here; None:
+    a local Ray or RAY_ADDRESS; a string: that address)."""
+    return a.ray.address if a.ray.ray else False
+
+
 def _progress(a) -> bool:
     return hcli.progress_enabled(a.progress)
 
@@ -222,7 +224,7 @@ def _cmd_train(a) -> int:
 
     cfg, task = from_args(SearchConfig, a), _task_config(a)
     with run_folder(a.out, configs={"search": cfg, "task": task}, command=a.command_line) as tmp:
-        s = experiments.train(tmp, cfg, task, ray=a.ray, progress=_progress(a))
+        s = experiments.train(tmp, cfg, task, ray=_ray(a), progress=_progress(a))
     print(f"{cfg.name}: final mean return {_g(s['final_mean_return'])}, best "
           f"{_g(s['best_return'])}, diverged {s['diverged_trials']}/{cfg.trials}, "
           f"{s['seconds']:.1f} s -> {a.out}")
@@ -256,14 +258,14 @@ def _sweep(a, parts: Sequence[str]) -> int:
     with run_folder(a.out, configs={"sweep": sweep, "task": task,
                                     "parts": {"parts": list(parts)}}, command=a.command_line) as tmp:
         try:
-            doc = experiments.homework(tmp, task, sweep, parts=parts, ray=a.ray,
+            doc = experiments.homework(tmp, task, sweep, parts=parts, ray=_ray(a),
                                        progress=_progress(a))
         except experiments.SweepFailed as exc:  # the finished configurations are in the folder
             failure, doc = exc, exc.doc
     _print_sweep(doc, a.out)
-    if failure is not None:
-        raise InputError(f"{failure} (the configurations that finished are in {a.out}; "
-                         "summary.json lists the failed trials)")
+    if failure is not None:  # Ray trials failed: exit status 4
+        raise ClusterError(f"{failure} (the configurations that finished are in {a.out}; "
+                           "summary.json lists the failed trials)")
     return 0
 
 
@@ -280,7 +282,7 @@ def _cmd_explore(a) -> int:
 
     cfg, task = from_args(exploration.ExploreConfig, a), _task_config(a)
     with run_folder(a.out, configs={"explore": cfg, "task": task}, command=a.command_line) as tmp:
-        res = exploration.compare(task, cfg, ray=a.ray, progress=_progress(a))
+        res = exploration.compare(task, cfg, ray=_ray(a), progress=_progress(a))
         exploration.write(tmp, res)
     for name, c in res["curves"].items():
         print(f"  {name:<9} space: mean return {c[:, 0].mean():.4g} -> {c[:, -1].mean():.4g}")
@@ -292,7 +294,7 @@ def _cmd_tune(a) -> int:
     from thrower import tune
 
     cfg, task = from_args(tune.TuneConfig, a), _task_config(a)
-    ray = None if a.ray is cluster.NO_RAY else a.ray
+    ray = a.ray.address if a.ray.ray else None  # tune always runs on Ray
     with run_folder(a.out, configs={"tune": cfg, "task": task}, command=a.command_line) as tmp:
         res = tune.run(cfg, task, ray=ray, progress=_progress(a))
         tune.write(tmp, res)
