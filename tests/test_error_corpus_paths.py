@@ -43,7 +43,7 @@ REFUSED = [
     ("gridworld plot --horizon 2 --out .", 2, "cannot be the current folder"),
     ("gridworld solve --horizon 2 --plot .", 2, "cannot be the current folder"),
     ("thrower train --out . --iterations 2 --trials 1", 2, "cannot be the current folder"),
-    ("thrower render --out v.gif --stride 100000", 2, "a gif frame lasts at most"),
+    ("thrower render --out v.gif --stride 100000", 2, "--stride must be an integer in 1.."),
     ("thrower render --out v.gif --stride 0", 2, "--stride: must be an integer >= 1"),
     ("thrower render --out v.gif --width 8", 2, "--width: must be an integer in"),
     ("thrower bench --batch 0", 2, "--batch: must be an integer >= 1"),
