@@ -2,6 +2,13 @@
 user's folder: the default handler prints them and appends to a MUJOCO_LOG.TXT in the current
 folder. The project's code detects instability from MuJoCo's warning counters instead.
 ``ROBOKIT_DEBUG=1`` prints them to stderr.
+
+The handler installed here is native (libc's ``strlen``: it takes the text and does nothing),
+so no Python runs inside MuJoCo's C code when a simulation warns. A Python handler there would
+receive a SIGINT or SIGTERM's KeyboardInterrupt (or the CLI's SystemExit), which cannot cross
+MuJoCo's C++ frames: the process aborted with ``libc++abi: terminating`` (status 134). With a
+native handler the signal waits until the C call returns. Where no C library can be borrowed,
+or with ``ROBOKIT_DEBUG`` set, the Python handler below is used.
 """
 
 from __future__ import annotations
@@ -12,18 +19,36 @@ import sys
 
 
 def _mujoco_warning(message) -> None:
-    """MuJoCo's warnings (unstable simulation, ...) go nowhere: the code detects instability
-    from the warning counters, and the default handler would print and append to a
-    MUJOCO_LOG.TXT in the current folder."""
+    """The Python handler: prints MuJoCo's warning with ``ROBOKIT_DEBUG`` set, else nothing."""
     if os.environ.get("ROBOKIT_DEBUG"):
         print(f"mujoco: {message}", file=sys.stderr)
+
+
+def _native_noop():
+    """A C function that accepts MuJoCo's warning text and does nothing with it, or None."""
+    try:
+        import ctypes
+
+        return ctypes.CDLL(None).strlen
+    except (OSError, AttributeError):
+        return None
+
+
+_NOOP = _native_noop()
+
+
+def handler():
+    """The warning handler to install: native unless ``ROBOKIT_DEBUG`` asks for the text."""
+    if _NOOP is None or os.environ.get("ROBOKIT_DEBUG"):
+        return _mujoco_warning
+    return _NOOP
 
 
 def quiet_mujoco() -> None:
     """Route MuJoCo's warnings away from the terminal and the current folder."""
     import mujoco
 
-    mujoco.set_mju_user_warning(_mujoco_warning)
+    mujoco.set_mju_user_warning(handler())
 
 
 @contextlib.contextmanager
@@ -37,8 +62,23 @@ def mujoco_warnings_counted():
     if mujoco.get_mju_user_warning() is not None:
         yield
         return
-    mujoco.set_mju_user_warning(_mujoco_warning)
+    mujoco.set_mju_user_warning(handler())
     try:
         yield
     finally:
         mujoco.set_mju_user_warning(None)
+
+
+@contextlib.contextmanager
+def native_warnings_off():
+    """Inside the block MuJoCo's warnings go to the native no-op, whatever handler was
+    installed (a user's Python handler included, restored afterwards): for batched rollouts
+    during which a signal may arrive (see the module docstring)."""
+    import mujoco
+
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(handler())
+    try:
+        yield
+    finally:
+        mujoco.set_mju_user_warning(previous)

@@ -19,13 +19,13 @@ Warp). The physics settings (``ThrowConfig.physics``) combine runs:
 
 from __future__ import annotations
 
-import contextlib
 import copy
-import os
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+
+from robokit.mujoco_warnings import native_warnings_off
 
 WINDOW = 4
 """Control steps before the release that ``accurate`` re-simulates with RK4 (the weld's time
@@ -86,42 +86,6 @@ def finish(qpos0: np.ndarray, qvel0: np.ndarray, qpos: np.ndarray, qvel: np.ndar
     return Simulation(qpos=qpos, qvel=qvel, unstable=(warnings > 0) | ~finite | huge)
 
 
-def _native_noop():
-    """A C function that accepts MuJoCo's warning text and does nothing with it (libc's strlen),
-    or None where there is no C library to borrow it from."""
-    try:
-        import ctypes
-
-        return ctypes.CDLL(None).strlen
-    except (OSError, AttributeError):
-        return None
-
-
-_NOOP = _native_noop()
-
-
-@contextlib.contextmanager
-def native_warnings_off():
-    """MuJoCo's warnings go to a native no-op during a batched rollout.
-
-    A Python warning handler (``robokit.mujoco_warnings``) runs inside ``Batch.rollout`` when a
-    simulation goes unstable; a SIGINT or SIGTERM that arrives meanwhile raises
-    KeyboardInterrupt (or the CLI's SystemExit) inside that callback, the exception cannot
-    cross MuJoCo's C code, and the process aborts with ``libc++abi: terminating`` (status 134,
-    issue 19). A native handler runs no Python, so the signal waits for the call to return.
-    With ``ROBOKIT_DEBUG`` set the Python handler stays (it prints the warnings)."""
-    if _NOOP is None or os.environ.get("ROBOKIT_DEBUG"):
-        from robokit.mujoco_warnings import mujoco_warnings_counted
-
-        with mujoco_warnings_counted():
-            yield
-        return
-    previous = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(_NOOP)
-    try:
-        yield
-    finally:
-        mujoco.set_mju_user_warning(previous)
 
 
 class CpuBackend:
