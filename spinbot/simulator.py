@@ -20,12 +20,14 @@ from __future__ import annotations
 
 import copy
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 
 import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
+from robokit.config import is_int
 from robokit.errors import InputError
 from robokit.mujoco_warnings import mujoco_warnings_counted
 from spinbot.controller import PDController
@@ -35,6 +37,11 @@ from spinbot.model import JOINTS, read_params
 _RUNAWAY = 1e3
 #: MuJoCo resets a simulation whose controls, velocities or accelerations exceed this
 MJ_MAXVAL = 1e10
+#: RK4 steps (simulations x steps) one MuJoCo call makes at most, about 0.1 s: signals are
+#: handled between calls
+STEP_WORK = 1 << 16
+#: control periods between two looks at the stop flag of a group's thread
+CHECK_EVERY = 64
 
 
 class Unstable(InputError):
@@ -59,29 +66,36 @@ class Simulator:
     trajectories run in pieces. ``substeps`` splits each period into that many RK4 steps
     (the held torque is the same): 1 is converged (see models/spinbot/README.md).
 
-    The simulations are split into one group per thread, each a ``mujoco.batch.Batch`` driven
-    by its own Python thread: while one group's controller runs in numpy, the others step in
-    C (MuJoCo releases the GIL). Every simulation's numbers are computed element by element,
-    so results are bit-identical for any thread count and grouping.
+    One ``mujoco.batch.Batch`` on ``threads`` C threads steps every simulation; the calling
+    thread computes the held torque of the whole batch in between (a few numpy operations per
+    control period, whatever the batch size). Everything that can wait is done once per run,
+    over the whole log: the logged torque (the same float operations as the applied one, so
+    bit-identical to it), its check, the joint accelerations. Every simulation's numbers are
+    computed element by element, so results are bit-identical for any thread count and batch
+    split, and a signal (Ctrl-C, SIGTERM) is handled between two MuJoCo calls, each bounded
+    to about ``STEP_WORK`` RK4 steps.
     """
 
     def __init__(self, model: mujoco.MjModel, nsim: int, threads: int = 0, substeps: int = 1):
-        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+        if not is_int(substeps) or substeps < 1:
             raise InputError(f"substeps must be an integer >= 1, got {substeps!r}")
+        if not is_int(nsim) or nsim < 1 or not is_int(threads) or threads < 0:
+            raise InputError(f"nsim must be an integer >= 1 and threads >= 0, got {nsim!r}, "
+                             f"{threads!r}")
         self.params = read_params(model)
         self.period = float(model.opt.timestep)
         model = copy.copy(model)
         model.opt.timestep = self.period / substeps
-        self.substeps = substeps
+        self.substeps = int(substeps)
         if self.params.friction == (0.0, 0.0, 0.0):
             # no frictionloss: the only constraints would be joint limits, which the
             # trajectories keep clear of (checked after each run); skipping the constraint
             # pipeline makes the step cheaper
             model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
         self.model = model
-        self.nsim = nsim
-        ngroup = max(1, min(nsim, threads or os.cpu_count() or 1))
-        edges = np.linspace(0, nsim, ngroup + 1).round().astype(int)
+        self.nsim = int(nsim)
+        ngroup = max(1, min(self.nsim, threads or os.cpu_count() or 1))
+        edges = np.linspace(0, self.nsim, ngroup + 1).round().astype(int)
         self._groups = [(int(lo), int(hi)) for lo, hi in zip(edges[:-1], edges[1:], strict=True)
                         if hi > lo]
         self._batches = [mjbatch.Batch(model, nsim=hi - lo, nthread=1) for lo, hi in self._groups]
@@ -95,6 +109,7 @@ class Simulator:
         adr = model.sensor("E_acc").adr[0]
         self._acc = slice(adr, adr + 3)
         self._gravity = np.asarray(model.opt.gravity, dtype=float).copy()
+        self._gain = np.concatenate([self.controller.kp, self.controller.kd])
 
     def _parts(self, b: int):
         """(batch, first row, rows) of the groups that hold simulations 0..b-1."""
@@ -130,66 +145,109 @@ class Simulator:
 
             def desired(lo, hi):
                 return q_des[lo:hi], qd_des[lo:hi]
+        if b > self.nsim:
+            raise InputError(f"{b} trajectories for a simulator of {self.nsim}")
         out = self.buffers(b, n) if out is None else out
         parts = list(self._parts(b))
         with mujoco_warnings_counted():  # instability is detected below, not printed
             if len(parts) == 1:
-                errors = [self._run_group(*parts[0], desired, out)]
+                failed = self._group(*parts[0], desired, out, None)
             else:
-                with ThreadPoolExecutor(len(parts)) as pool:
-                    errors = list(pool.map(lambda p: self._run_group(*p, desired, out), parts))
-        failed = [e for e in errors if e is not None]
-        if failed:
-            raise min(failed, key=lambda e: (e.sample, e.row))
+                failed = self._threads(parts, desired, out)
+        if failed is not None:
+            raise failed
         return out
 
-    def _run_group(self, batch, lo: int, b: int, desired,
-                   out: dict[str, np.ndarray]) -> Unstable | None:
-        """One group's loop over the control periods; rows lo..lo+b of ``out``."""
+    def _threads(self, parts, desired, out) -> Unstable | None:
+        """Every group in its own thread; the first failure (by sample, row).
+
+        The calling thread waits interruptibly: on Ctrl-C or SIGTERM (an exception raised
+        here) the groups stop at their next control period before it propagates, so nothing
+        keeps running behind it."""
+        stop = threading.Event()
+        pool = ThreadPoolExecutor(len(parts))
+        try:
+            futures = [pool.submit(self._group, *p, desired, out, stop) for p in parts]
+            errors = [f.result() for f in futures]
+        finally:
+            stop.set()
+            pool.shutdown(wait=True, cancel_futures=True)
+        failed = [e for e in errors if e is not None]
+        return min(failed, key=lambda e: (e.sample, e.row)) if failed else None
+
+    def _group(self, batch, lo: int, b: int, desired, out: dict[str, np.ndarray],
+               stop: threading.Event | None) -> Unstable | None:
+        """One group's run (rows lo..lo+b of ``out``): its desired trajectory, the loop over
+        the control periods, then over the whole log at once the logged torque (the same
+        float operations as the applied one, so bit-identical to it), its check and the
+        joint accelerations."""
         q_des, qd_des = desired(lo, lo + b)
+        rows = slice(lo, lo + b)
         if "q_des" in out:
-            out["q_des"][lo : lo + b], out["qd_des"][lo : lo + b] = q_des, qd_des
+            out["q_des"][rows], out["qd_des"][rows] = q_des, qd_des
         ff = self.controller.feedforward(q_des, qd_des)
+        n = ff.shape[1]
+        lx, lacc = np.empty((b, n, 6)), np.empty((b, n, 3))
+        failed = self._loop(batch, b, ff, lx, lacc, stop)
+        if failed == "stopped":
+            return None
+        q, qd, u = out["q"][rows], out["qd"][rows], out["u"][rows]
+        q[...] = lx[..., :3]
+        qd[...] = lx[..., 3:]
+        lx *= self._gain
+        np.subtract(ff, np.add(lx[..., :3], lx[..., 3:]), out=u)
+        bad = ~(np.abs(u) <= MJ_MAXVAL)  # also NaN: MuJoCo zeroes such a control
+        if bad.any():
+            row, k, j = (int(v) for v in np.argwhere(bad)[0])
+            if failed is None or (k, row) < (failed.sample, failed.row):
+                failed = Unstable(row, k, j, f"torque {u[row, k, j]:.3g}")
+        if failed is not None:
+            failed.row += lo
+            return failed
+        out["qdd"][rows] = self._joint_accelerations(q, qd, lacc)
+        return None
+
+    def _loop(self, batch, b: int, ff: np.ndarray, lx: np.ndarray, lacc: np.ndarray,
+              stop: threading.Event | None) -> Unstable | str | None:
+        """The loop over the control periods of one group of b simulations: log the state,
+        hold the torque, step. Returns an Unstable (row in the group), "stopped" or None.
+
+        Per period: 4 numpy operations on (b, 6) arrays and one ``Batch.step`` (more when
+        ``substeps`` makes a period longer than ``STEP_WORK``); ``stop`` is looked at every
+        ``CHECK_EVERY`` periods."""
         n = ff.shape[1]
         ids = None if b == batch.nsim else np.arange(b)
         state = batch.state[:b]  # live rows: time, qpos, qvel, ..., ctrl, ...
         x, ctrl, time = state[:, self._x], state[:, self._c], state[:, 0]
         sens = batch.bind("sensordata")[:b]
-        gain = np.concatenate([self.controller.kp, self.controller.kd])
-        lu = out["u"][lo : lo + b]
-        lx, lacc = np.empty((b, n, 6)), np.empty((b, n, 3))
-        fb, fb6 = np.empty((b, 3)), np.empty((b, 6))
-        step, nsub, acc = batch.step, self.substeps, self._acc
+        fb6, fb = np.empty((b, 6)), np.empty((b, 3))
+        gain, acc, step = self._gain, self._acc, batch.step
+        per_call = max(1, STEP_WORK // b)
+        left = self.substeps - 1
+        rest = [per_call] * (left // per_call) + ([left % per_call] if left % per_call else [])
         t0 = time.copy()
         for k in range(n):  # per control period, batched over the group's simulations
-            xk, u = lx[:, k], lu[:, k]
+            if stop is not None and k % CHECK_EVERY == 0 and stop.is_set():
+                return "stopped"
+            xk = lx[:, k]
             xk[...] = x
             np.multiply(xk, gain, out=fb6)  # elementwise: bit-identical for any batch size
             np.add(fb6[:, :3], fb6[:, 3:], out=fb)
-            np.subtract(ff[:, k], fb, out=u)  # u_k = kp (q_des - q) + kd (qd_des - qd) + g_comp
-            if not np.abs(u).max() <= MJ_MAXVAL:  # also NaN: stop before MuJoCo resets it
-                row, j = np.argwhere(~(np.abs(u) <= MJ_MAXVAL))[0]
-                return Unstable(lo + int(row), k, int(j), f"torque {u[row, j]:.3g}")
-            ctrl[...] = u
+            np.subtract(ff[:, k], fb, out=ctrl)  # u_k = kp (q_des - q) + kd (qd_des - qd) + g
             step(ids=ids, nstep=1)  # the sensors describe the step's start: t_k under u_k
             lacc[:, k] = sens[:, acc]
-            if nsub > 1:
-                step(ids=ids, nstep=nsub - 1)
+            for m in rest:
+                step(ids=ids, nstep=m)
         status = np.asarray(batch.status)[:b]
         if np.any(status != 0):
             bad = int(np.flatnonzero(status)[0])
-            return Unstable(lo + bad, n - 1, 0, batch.error(bad) or "MuJoCo warning")
+            return Unstable(bad, n - 1, 0, batch.error(bad) or "MuJoCo warning")
         # MuJoCo resets a simulation whose state or acceleration blows up (time restarts at 0)
         lost = np.flatnonzero(np.abs(time - t0 - n * self.period) > 0.5 * self.period)
         if lost.size:
             row = int(lost[0])  # after the reset the clock restarted from 0
             k = int(np.clip(n - 1 - round(float(time[row]) / self.period), 0, n - 1))
-            return Unstable(lo + row, k, 0,
-                            "MuJoCo reset the simulation (huge velocity or acceleration)")
-        q, qd = out["q"][lo : lo + b], out["qd"][lo : lo + b]
-        q[...] = lx[..., :3]
-        qd[...] = lx[..., 3:]
-        out["qdd"][lo : lo + b] = self._joint_accelerations(q, qd, lacc)
+            return Unstable(row, k, 0, "MuJoCo reset the simulation (huge velocity or acceleration)")
         return None
 
     def _joint_accelerations(self, q, qd, acc):
@@ -213,6 +271,19 @@ class Simulator:
         return a
 
 
+def _over_time(ufunc, a: np.ndarray) -> np.ndarray:
+    """``ufunc.reduce(a, axis=1)`` of a (B, n, 3) log, (B, 3), in a layout numpy reduces fast
+    (blocks of 64 samples side by side: the inner axis is long and contiguous)."""
+    b, n, j = a.shape
+    k = min(n, 64)
+    m = n // k
+    out = ufunc.reduce(ufunc.reduce(a[:, : m * k].reshape(b, m, k * j), axis=1).reshape(b, k, j),
+                       axis=1)
+    if m * k < n:
+        out = ufunc(out, ufunc.reduce(a[:, m * k :], axis=1))
+    return out
+
+
 def check_trajectories(log: dict[str, np.ndarray], ranges: np.ndarray, dt: float,
                        first: int = 0) -> None:
     """Unstable (row, sample, joint) when a log (B, n, 3) is non-finite or runs away;
@@ -220,14 +291,16 @@ def check_trajectories(log: dict[str, np.ndarray], ranges: np.ndarray, dt: float
     q, qd = log["q"], log["qd"]
     width = ranges[:, 1] - ranges[:, 0]
     center = ranges.mean(axis=1)
-    lo, hi = q.min(axis=1), q.max(axis=1)  # (B, 3); NaN propagates
-    vlo, vhi = qd.min(axis=1), qd.max(axis=1)
+    lo, hi = _over_time(np.minimum, q), _over_time(np.maximum, q)  # (B, 3); NaN propagates
+    vlo, vhi = _over_time(np.minimum, qd), _over_time(np.maximum, qd)
     with np.errstate(invalid="ignore", over="ignore"):
         sane = (np.abs(lo - center) <= _RUNAWAY * width) & (np.abs(hi - center) <= _RUNAWAY * width)
         sane &= (np.abs(vlo) <= _RUNAWAY * 10 * width) & (np.abs(vhi) <= _RUNAWAY * 10 * width)
-        sane &= np.isfinite(log["qdd"].sum(axis=1)) & np.isfinite(log["u"].sum(axis=1))
+        sane = sane.all(axis=1)
+        for key in ("qdd", "u"):
+            sane &= np.isfinite(log[key].reshape(len(sane), -1).sum(axis=1))
     if not np.all(sane):
-        row = int(np.argwhere(~sane)[0][0])
+        row = int(np.flatnonzero(~sane)[0])
         bad = ~(np.isfinite(log["q"][row]) & np.isfinite(log["qd"][row])
                 & np.isfinite(log["qdd"][row]) & np.isfinite(log["u"][row]))
         with np.errstate(invalid="ignore"):
