@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from robokit.config import option
+from robokit.config import check_fields, option
 from robokit.errors import InputError
 from spinbot import sensors
 from spinbot.dataset import Dataset
@@ -24,11 +24,10 @@ from spinbot.trajectories import FAMILIES, Excitation, make_excitation
 
 #: samples per simulated chunk (memory ~ 200 bytes a sample)
 CHUNK_SAMPLES = 1 << 20
-
-
-def _positive_int(name: str, v) -> None:
-    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-        raise InputError(f"{name} must be an integer >= 1, got {v!r}")
+#: RK4 steps per control period at most (a convergence study needs tens; this bounds the work)
+MAX_SUBSTEPS = 1000
+#: the physics backends: MuJoCo's C engine, or MuJoCo Warp (spinbot.warp_backend)
+BACKENDS = ("cpu", "warp")
 
 
 @dataclass(frozen=True)
@@ -36,10 +35,12 @@ class GenerateConfig:
     """What to generate. Model parameters are in ``overrides`` (a :class:`ModelOverrides`)."""
 
     samples: int = option(100, help="logged samples per trajectory (one per control period)",
-                          unit="samples")
-    trajectories: int = option(1, help="independent trajectories (simulations)")
+                          unit="samples", integer=True, low=1)
+    trajectories: int = option(1, help="independent trajectories (simulations)", integer=True,
+                               low=1)
     trajectory: str = option("sinusoids", help="desired-trajectory family", choices=FAMILIES)
-    seed: int = option(0, help="seed of the random generator (trajectories and noise), >= 0")
+    seed: int = option(0, help="seed of the random generator (trajectories and noise), >= 0",
+                       integer=True, low=0)
     noise: dict = option(factory=dict, parse=sensors.parse_noise, metavar="SIGMA|KEY=SIGMA,...",
                          help="Gaussian sensor noise std: one value for all signals, or per "
                               "group q [m|rad], qd, qdd, u [N|N m], e.g. u=0.1,q=1e-4",
@@ -47,45 +48,39 @@ class GenerateConfig:
     differentiate: str = option("none", choices=sensors.DIFFERENTIATE,
                                 help="savgol: derive qd, qdd from the (noisy) positions by a "
                                      "Savitzky-Golay filter, as on a real robot")
-    savgol_window: int = option(21, help="Savitzky-Golay window, odd", unit="samples")
-    savgol_order: int = option(3, help="Savitzky-Golay polynomial order")
-    fmax: float = option(1.0, help="highest excitation frequency", unit="Hz")
+    savgol_window: int = option(21, help="Savitzky-Golay window, odd", unit="samples",
+                                integer=True, low=1)
+    savgol_order: int = option(3, help="Savitzky-Golay polynomial order", integer=True, low=0)
+    fmax: float = option(1.0, help="highest excitation frequency", unit="Hz", low=0,
+                         low_open=True)
     margin: float = option(0.15, help="fraction of each joint range the desired trajectory "
-                                      "keeps free at both ends, in [0, 0.5)", unit="1")
-    threads: int = option(0, help="simulation threads (0: all CPUs); results do not depend on it")
+                                      "keeps free at both ends, in [0, 0.5)", unit="1", low=0,
+                           high=0.5, high_open=True)
+    threads: int = option(0, help="simulation threads (0: all CPUs); results do not depend on it",
+                          integer=True, low=0)
     substeps: int = option(1, help="RK4 steps per control period (the torque is held over the "
-                                   "period); 1 is converged, more is for convergence studies")
+                                   f"period), at most {MAX_SUBSTEPS}; 1 is converged, more is for "
+                                   "convergence studies", integer=True, low=1, high=MAX_SUBSTEPS)
+    backend: str = option("cpu", choices=BACKENDS,
+                          help="physics: cpu (mujoco.batch, float64) or warp (MuJoCo Warp on "
+                               "its default device, a GPU if there is one, float32; needs the "
+                               "[gpu] extra)")
     overrides: ModelOverrides = option(factory=ModelOverrides, cli=False,
                                        help="model parameter overrides")
 
     def __post_init__(self):
-        _positive_int("samples", self.samples)
-        _positive_int("trajectories", self.trajectories)
-        if self.trajectory not in FAMILIES:
-            raise InputError(
-                f"unknown trajectory {self.trajectory!r}; choose one of {', '.join(FAMILIES)}"
-            )
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or (
-                self.seed < 0):
-            raise InputError(f"seed must be an integer >= 0, got {self.seed!r}")
+        check_fields(self)
+        for name, choices in (("trajectory", FAMILIES), ("differentiate", sensors.DIFFERENTIATE),
+                              ("backend", BACKENDS)):
+            if getattr(self, name) not in choices:
+                raise InputError(f"{name} must be one of {', '.join(choices)}, got "
+                                 f"{getattr(self, name)!r}")
         object.__setattr__(self, "noise", sensors.check_noise(self.noise))
-        if self.differentiate not in sensors.DIFFERENTIATE:
-            raise InputError(f"differentiate must be one of {', '.join(sensors.DIFFERENTIATE)}, "
-                             f"got {self.differentiate!r}")
         if self.differentiate == "savgol":
             sensors.check_savgol(self.savgol_window, self.savgol_order)
             if self.samples < self.savgol_window:
                 raise InputError(f"savgol needs at least {self.savgol_window} samples per "
                                  f"trajectory (the window), got {self.samples}")
-        if not (isinstance(self.fmax, (int, float)) and np.isfinite(self.fmax)
-                and self.fmax > 0):
-            raise InputError(f"fmax must be a positive frequency [Hz], got {self.fmax!r}")
-        if not (isinstance(self.margin, (int, float)) and 0 <= self.margin < 0.5):
-            raise InputError(f"margin must be in [0, 0.5), got {self.margin!r}")
-        if isinstance(self.threads, bool) or not isinstance(self.threads, (int, np.integer)) or (
-                self.threads < 0):
-            raise InputError(f"threads must be an integer >= 0 (0: all CPUs), got {self.threads!r}")
-        _positive_int("substeps", self.substeps)
         object.__setattr__(self, "overrides", ModelOverrides.coerce(self.overrides))
 
     @property
@@ -111,6 +106,7 @@ def generate(config: GenerateConfig, progress: bool = False) -> Iterator[Dataset
     the work cannot fit in memory, and naming the trajectory and time if a simulation
     becomes unstable; nothing unstable is ever yielded.
     """
+    _check_config(config)
     model = build_model(config.overrides, scene=False)
     params = read_params(model)
     dt = float(model.opt.timestep)
@@ -121,9 +117,9 @@ def generate(config: GenerateConfig, progress: bool = False) -> Iterator[Dataset
     exc_all = make_excitation(
         config.trajectory, config.trajectories, duration, limits, rng, fmax=config.fmax
     )
-    per_chunk = max(1, min(config.trajectories, CHUNK_SAMPLES // config.samples))
-    steps_per_piece = max(1, min(config.samples, CHUNK_SAMPLES // per_chunk))
-    sim = Simulator(model, nsim=per_chunk, threads=config.threads, substeps=config.substeps)
+    per_chunk = _per_chunk(config)
+    steps_per_piece = max(1, min(config.samples, chunk_samples(config.backend) // per_chunk))
+    sim = make_simulator(config.backend, model, per_chunk, config.threads, config.substeps)
     full_range = joint_ranges(model)
     meta = metadata(config, params, sim.controller)
 
@@ -181,6 +177,33 @@ def generate(config: GenerateConfig, progress: bool = False) -> Iterator[Dataset
             bar.close()
 
 
+def _check_config(config) -> None:
+    if not isinstance(config, GenerateConfig):
+        raise InputError(f"expected a spinbot.generation.GenerateConfig, got "
+                         f"{type(config).__name__}")
+
+
+def chunk_samples(backend: str) -> int:
+    """Samples simulated at once: ~1 M on the CPU, 8x more on Warp (more worlds per call)."""
+    return CHUNK_SAMPLES * (8 if backend == "warp" else 1)
+
+
+def _per_chunk(config: GenerateConfig) -> int:
+    """Trajectories simulated at once (depends on the configuration only)."""
+    return max(1, min(config.trajectories, chunk_samples(config.backend) // config.samples))
+
+
+def make_simulator(backend: str, model: mujoco.MjModel, nsim: int, threads: int = 0,
+                   substeps: int = 1):
+    """The simulator of a backend: ``cpu`` (:class:`spinbot.simulator.Simulator`) or ``warp``
+    (:class:`spinbot.warp_backend.WarpSimulator`, imported only here)."""
+    if backend == "warp":
+        from spinbot.warp_backend import WarpSimulator
+
+        return WarpSimulator(model, nsim=nsim, threads=threads, substeps=substeps)
+    return Simulator(model, nsim=nsim, threads=threads, substeps=substeps)
+
+
 def _unstable(exc: Unstable, first: int, t: float, config: GenerateConfig) -> InputError:
     return InputError(
         f"trajectory {first + exc.row}: the simulation is unstable at t = {t:.4g} s "
@@ -200,8 +223,7 @@ BYTES_PER_SAMPLE = 8 * 3 * 14
 
 def memory_estimate(config: GenerateConfig) -> int:
     """Bytes the generation holds at once (one chunk of trajectories)."""
-    per_chunk = max(1, min(config.trajectories, CHUNK_SAMPLES // config.samples))
-    return per_chunk * config.samples * BYTES_PER_SAMPLE
+    return _per_chunk(config) * config.samples * BYTES_PER_SAMPLE
 
 
 def check_feasible(config: GenerateConfig, model: mujoco.MjModel, params) -> None:
@@ -210,6 +232,7 @@ def check_feasible(config: GenerateConfig, model: mujoco.MjModel, params) -> Non
     digital loop that cannot be stable."""
     from robokit import memory
 
+    _check_config(config)
     need = memory_estimate(config)
     avail = memory.available_bytes()
     if need > avail:
@@ -236,6 +259,7 @@ def check_feasible(config: GenerateConfig, model: mujoco.MjModel, params) -> Non
 
 def generate_dataset(config: GenerateConfig) -> Dataset:
     """The whole dataset in memory (for modest sizes)."""
+    _check_config(config)
     chunks = list(generate(config))
     if len(chunks) == 1:
         return chunks[0]
@@ -252,6 +276,8 @@ def replay(ds: Dataset, overrides: ModelOverrides | dict | None = None, threads:
     with ``ds`` (same ``t`` and ``traj``). This is the simulation the instrumental-variable
     identification needs: the regressors of the identified model driven by the same reference.
     """
+    if not isinstance(ds, Dataset):
+        raise InputError(f"replay needs a spinbot.dataset.Dataset, got {type(ds).__name__}")
     if not ds.has_desired:
         raise InputError("the dataset has no desired trajectory (q_des, qd_des) to replay; "
                          "datasets from spinbot generate record it")
@@ -317,7 +343,8 @@ def metadata(config: GenerateConfig, params, controller=None) -> dict:
         "log_rate_hz": 1.0 / params.timestep,
         "params": params.as_dict(),
         "controller": (controller or PDController(params)).describe(),
-        "integrator": f"RK4, {config.substeps} step(s) per control period",
+        "integrator": f"RK4, {config.substeps} step(s) per control period"
+                      + (", MuJoCo Warp (float32)" if config.backend == "warp" else ""),
         "config": cfg,
         "versions": {
             "hw5-robot-learning": ver("hw5-robot-learning"),

@@ -204,7 +204,7 @@ class Simulator:
         if failed is not None:
             failed.row += lo
             return failed
-        out["qdd"][rows] = self._joint_accelerations(q, qd, lacc)
+        out["qdd"][rows] = joint_accelerations(q, qd, lacc, self._gravity)
         return None
 
     def _loop(self, batch, b: int, ff: np.ndarray, lx: np.ndarray, lacc: np.ndarray,
@@ -250,25 +250,27 @@ class Simulator:
             return Unstable(row, k, 0, "MuJoCo reset the simulation (huge velocity or acceleration)")
         return None
 
-    def _joint_accelerations(self, q, qd, acc):
-        """Joint accelerations (B, n, 3) from the world acceleration of E (B, n, 3), exact for
-        the chain (E at radius q3 on the turntable at angle q2, on the carriage at height q1).
-        Overwrites ``acc``."""
-        a = acc
-        a += self._gravity  # the sensor reads kinematic acceleration - gravity
-        c, s = np.cos(q[..., 1]), np.sin(q[..., 1])
-        a_r = a[..., 0] * c
-        a_r += a[..., 1] * s
-        a_t = a[..., 1] * c
-        a_t -= a[..., 0] * s
-        w = qd[..., 1]
-        a[..., 0] = a[..., 2]
-        a_t -= 2.0 * qd[..., 2] * w
-        a_t /= q[..., 2]
-        a[..., 1] = a_t
-        a_r += q[..., 2] * w * w
-        a[..., 2] = a_r
-        return a
+
+def joint_accelerations(q: np.ndarray, qd: np.ndarray, acc: np.ndarray,
+                        gravity: np.ndarray) -> np.ndarray:
+    """Joint accelerations (B, n, 3) from the world acceleration of E (B, n, 3), as the
+    accelerometer reads it (kinematic acceleration - gravity), exact for the chain (E at
+    radius q3 on the turntable at angle q2, on the carriage at height q1). Overwrites ``acc``."""
+    a = acc
+    a += gravity
+    c, s = np.cos(q[..., 1]), np.sin(q[..., 1])
+    a_r = a[..., 0] * c
+    a_r += a[..., 1] * s
+    a_t = a[..., 1] * c
+    a_t -= a[..., 0] * s
+    w = qd[..., 1]
+    a[..., 0] = a[..., 2]
+    a_t -= 2.0 * qd[..., 2] * w
+    a_t /= q[..., 2]
+    a[..., 1] = a_t
+    a_r += q[..., 2] * w * w
+    a[..., 2] = a_r
+    return a
 
 
 def _over_time(ufunc, a: np.ndarray) -> np.ndarray:

@@ -120,3 +120,37 @@ def test_replay_reproduces_the_dataset_and_follows_other_models():
     bare = dataclasses.replace(ds, q_des=None, qd_des=None)
     with pytest.raises(InputError, match="no desired trajectory"):
         replay(bare)
+
+
+@pytest.mark.parametrize("bad", [None, "abc", 5, {"samples": 10}])
+def test_library_entry_points_refuse_wrong_types(bad):
+    from spinbot.generation import replay
+
+    with pytest.raises(InputError, match="GenerateConfig"):
+        generate_dataset(bad)
+    with pytest.raises(InputError, match="GenerateConfig"):
+        next(generate(bad))
+    with pytest.raises(InputError, match="Dataset"):
+        replay(bad)
+
+
+@pytest.mark.parametrize("kw,msg", [
+    (dict(substeps=10**9), "--substeps must be an integer in \\[1, 1000\\]"),
+    (dict(substeps=0), "--substeps"), (dict(samples=True), "--samples"),
+    (dict(fmax=0.0), "--fmax"), (dict(margin=float("inf")), "--margin"),
+    (dict(threads=1.5), "--threads"), (dict(backend="gpu"), "backend must be one of cpu, warp"),
+])
+def test_bounds_are_declared(kw, msg):
+    with pytest.raises(InputError, match=msg):
+        GenerateConfig(**kw)
+
+
+def test_the_cpu_path_never_imports_warp():
+    import subprocess
+    import sys
+
+    code = ("import sys; from spinbot.generation import GenerateConfig, generate_dataset; "
+            "generate_dataset(GenerateConfig(samples=20)); "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('warp', 'mujoco_warp')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
