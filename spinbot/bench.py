@@ -10,24 +10,28 @@ and the sensor model. The model before issue 9 (implicit PD inside the actuators
 
 from __future__ import annotations
 
+import os
 import time
 
 import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
+from robokit.config import is_int
 from robokit.errors import InputError
 from spinbot.generation import GenerateConfig, generate
 from spinbot.model import build_model, load_spec
 
 
 def _best(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+    return min(_timed(fn)[0] for _ in range(repeats))
+
+
+def _timed(fn) -> tuple[float, float]:
+    """(wall seconds, CPU seconds of the whole process, every thread) of one call."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    fn()
+    return time.perf_counter() - t0, time.process_time() - c0
 
 
 def _bare_batch(model: mujoco.MjModel, nsim: int, threads: int):
@@ -36,13 +40,16 @@ def _bare_batch(model: mujoco.MjModel, nsim: int, threads: int):
 
 
 def run(samples: int = 5000, trajectories: int = 200, threads: int = 0, repeats: int = 3,
-        loop_samples: int = 20000) -> dict:
+        loop_samples: int = 20000, warp: bool = False, warp_trajectories: int = 4096) -> dict:
     """Samples/s of ``generate`` and of the bare batched physics (best of ``repeats``,
-    interleaved: this machine is shared and its load drifts)."""
-    for name, v in (("samples", samples), ("trajectories", trajectories), ("repeats", repeats)):
-        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+    interleaved: this machine is shared and its load drifts), with the ratio of every round
+    (wall clock, and CPU time of the whole process) so that the spread shows; with ``warp``,
+    the Warp backend too (:func:`run_warp`)."""
+    for name, v in (("samples", samples), ("trajectories", trajectories), ("repeats", repeats),
+                    ("warp_trajectories", warp_trajectories)):
+        if not is_int(v) or v < 1:
             raise InputError(f"{name} must be an integer >= 1, got {v!r}")
-    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 0:
+    if not is_int(threads) or threads < 0:
         raise InputError(f"threads must be an integer >= 0 (0: all CPUs), got {threads!r}")
     cfg = GenerateConfig(samples=samples, trajectories=trajectories, threads=threads)
     total = cfg.total
@@ -94,15 +101,18 @@ def run(samples: int = 5000, trajectories: int = 200, threads: int = 0, repeats:
             log[k, 0:3], log[k, 3:6], log[k, 6:9], log[k, 9:12] = d.qpos, d.qvel, d.qacc, u
             mujoco.mj_step(m1, d)
 
-    t_gen = t_bare = t_old = np.inf
+    rounds = []
     for _ in range(repeats):
-        t_gen = min(t_gen, _best(gen, 1))
-        t_bare = min(t_bare, _best(bare, 1))
-        t_old = min(t_old, _best(old, 1))
+        (tg, cg), (tb, cb), (to, _c) = _timed(gen), _timed(bare), _timed(old)
+        rounds.append({"generate_s": tg, "bare_s": tb, "old_s": to, "wall_ratio": tb / tg,
+                       "cpu_ratio": cb / cg if cg > 0 else float("nan")})
+    t_gen = min(r["generate_s"] for r in rounds)
+    t_bare = min(r["bare_s"] for r in rounds)
+    t_old = min(r["old_s"] for r in rounds)
     t_loop = _best(loop, 1)
     gen_rate, bare_rate, old_rate = total / t_gen, total / t_bare, total / t_old
     loop_rate = loop_samples / t_loop
-    return {
+    out = {
         "samples": total,
         "trajectories": trajectories,
         "threads": threads or "all",
@@ -113,7 +123,36 @@ def run(samples: int = 5000, trajectories: int = 200, threads: int = 0, repeats:
         "python_loop_samples_per_s": loop_rate,
         "generate_over_loop": gen_rate / loop_rate,
         "old_physics_rollout_samples_per_s": old_rate,
+        "rounds": rounds,
+        "wall_ratio_range": [min(r["wall_ratio"] for r in rounds),
+                             max(r["wall_ratio"] for r in rounds)],
+        "cpu_ratio_range": [min(r["cpu_ratio"] for r in rounds),
+                            max(r["cpu_ratio"] for r in rounds)],
+        "load_average": list(os.getloadavg()),
     }
+    if warp:
+        out["warp"] = run_warp(samples, warp_trajectories, repeats)
+    return out
+
+
+def run_warp(samples: int = 5000, trajectories: int = 4096, repeats: int = 3) -> dict:
+    """Samples/s of ``generate --backend warp`` on Warp's device, the kernels' compile (or
+    cache load) timed apart by a first tiny run."""
+    from spinbot import warp_backend
+
+    device = warp_backend.device_name()
+    t0 = time.perf_counter()
+    for _ in generate(GenerateConfig(samples=2, trajectories=1, backend="warp")):
+        pass
+    compile_s = time.perf_counter() - t0
+    cfg = GenerateConfig(samples=samples, trajectories=trajectories, backend="warp")
+
+    def gen():
+        for _ in generate(cfg):
+            pass
+    t = _best(gen, repeats)
+    return {"device": device, "samples": cfg.total, "trajectories": trajectories,
+            "compile_s": compile_s, "generate_samples_per_s": cfg.total / t, "seconds": t}
 
 
 def consistency(ds) -> np.ndarray:

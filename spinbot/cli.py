@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from robokit import cli as hcli
-from robokit.config import add_options, from_args, option
+from robokit.config import add_options, check_fields, from_args, option
 from robokit.errors import InputError
 
 PROG = "spinbot"
@@ -25,16 +25,20 @@ PROG = "spinbot"
 class BenchConfig:
     """Options of ``spinbot bench``."""
 
-    samples: int = option(5000, help="samples per trajectory", unit="samples")
-    trajectories: int = option(200, help="trajectories")
-    threads: int = option(0, help="threads (0: all CPUs)")
-    repeats: int = option(3, help="best of this many runs")
+    samples: int = option(5000, help="samples per trajectory", unit="samples", integer=True,
+                          low=1)
+    trajectories: int = option(200, help="trajectories", integer=True, low=1)
+    threads: int = option(0, help="threads (0: all CPUs)", integer=True, low=0)
+    repeats: int = option(3, help="best of this many runs (each run's ratio is shown)",
+                          integer=True, low=1)
+    warp: bool = option(False, help="also measure --backend warp (MuJoCo Warp on its default "
+                                    "device; needs the [gpu] extra; on a CPU the first run "
+                                    "compiles for minutes)")
+    warp_trajectories: int = option(4096, help="trajectories (Warp worlds) of the Warp run",
+                                    integer=True, low=1)
 
     def __post_init__(self):
-        for name, low in (("samples", 1), ("trajectories", 1), ("threads", 0), ("repeats", 1)):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < low:
-                raise InputError(f"{name} must be an integer >= {low}, got {v!r}")
+        check_fields(self)
 
 
 def _add_input(p: argparse.ArgumentParser, what: str, flag: str | None = None) -> None:
@@ -151,6 +155,8 @@ def _generate(a) -> int:
 
     gen = from_args(GenerateConfig, a, overrides=from_args(ModelOverrides, a))
     shard_cfg = from_args(ShardConfig, a)
+    if gen.backend == "warp":
+        _warp_note()
     progress = hcli.progress_enabled(a.progress)
     if shard_cfg.sharded or a.ray is not None:
         return _generate_shards(a, gen, shard_cfg, progress)
@@ -165,6 +171,15 @@ def _generate(a) -> int:
     write_chunks(a.out, gen.total, generate(gen, progress=progress), meta)
     print(f"wrote {gen.total} samples ({gen.trajectories} x {gen.samples}) to {a.out}")
     return 0
+
+
+def _warp_note() -> None:
+    """--backend warp: one line if MuJoCo Warp is missing (InputError) or has no GPU."""
+    from spinbot.warp_backend import device_note
+
+    note = device_note()
+    if note:
+        print(f"{PROG}: note: {note}", file=sys.stderr)
 
 
 def _generate_shards(a, gen, shard_cfg, progress: bool) -> int:
@@ -403,8 +418,10 @@ def _bench(a) -> int:
     from spinbot import bench
 
     cfg = from_args(BenchConfig, a)
+    if cfg.warp:
+        _warp_note()
     r = bench.run(samples=cfg.samples, trajectories=cfg.trajectories, threads=cfg.threads,
-                  repeats=cfg.repeats)
+                  repeats=cfg.repeats, warp=cfg.warp, warp_trajectories=cfg.warp_trajectories)
     if a.json:
         print(dumps(r))
         return 0
@@ -419,8 +436,17 @@ def _bench(a) -> int:
                 f"{'n/a':>12}"
             print(f"  {label:<17} {shown} {unit}")
     if "generate_over_bare" in r:
-        print(f"  generate / bare = {r['generate_over_bare']:.2f}, "
+        print(f"  generate / bare = {r['generate_over_bare']:.2f} (best of each), "
               f"generate / loop = {r['generate_over_loop']:.1f}")
+        lo, hi = r["wall_ratio_range"]
+        clo, chi = r["cpu_ratio_range"]
+        print(f"  generate / bare per round: {lo:.2f} to {hi:.2f} (wall clock), {clo:.2f} to "
+              f"{chi:.2f} (CPU time); load average {r['load_average'][0]:.1f}")
+    if "warp" in r:
+        w = r["warp"]
+        print(f"  warp on {w['device']:<9} {w['generate_samples_per_s']:>12,.0f} samples/s "
+              f"({w['trajectories']} worlds; kernels compiled or loaded in "
+              f"{w['compile_s']:.1f} s, apart)")
     return 0
 
 
