@@ -154,3 +154,27 @@ def test_the_cpu_path_never_imports_warp():
             "print(sorted(m for m in sys.modules if m.split('.')[0] in ('warp', 'mujoco_warp')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("sig,status", [("SIGINT", 130), ("SIGTERM", 143)])
+def test_long_generation_honours_signals(tmp_path, sig, status):
+    """A signal inside a long simulation ends the command within a few MuJoCo calls, with
+    its status and one line, and leaves nothing behind (issue 19)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "big.npz"
+    cmd = [sys.executable, "-m", "spinbot", "generate", "--out", str(out), "--samples", "20000",
+           "--trajectories", "64", "--substeps", "200"]  # about 2.6e8 RK4 steps: many minutes
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)
+    assert p.poll() is None, p.communicate()
+    t0 = time.monotonic()
+    p.send_signal(getattr(signal, sig))
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == status, err
+    assert time.monotonic() - t0 < 30
+    assert err.count("\n") == 1, err
+    assert list(tmp_path.iterdir()) == []
