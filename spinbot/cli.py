@@ -187,7 +187,8 @@ def _generate_shards(a, gen, shard_cfg, progress: bool) -> int:
 
     if a.out.suffix.lower() in (".txt", ".npz", ".csv", ".parquet"):
         raise InputError(f"{a.out}: a sharded dataset is a folder; give --out DIR/")
-    with _ray_mapper(a.ray, "generate") as mapper:
+    # Warp work reserves a GPU per shard task, so Ray places it on a GPU node (docs/cluster.md)
+    with _ray_mapper(a.ray, "generate", num_gpus=1 if gen.backend == "warp" else 0) as mapper:
         man = shards.generate_shards(a.out, gen, shard_cfg, mapper=mapper, progress=progress,
                                      threads=1 if mapper is not None else None)
     made = len(man["made_now"])
@@ -208,8 +209,9 @@ def _task_name(task: dict) -> str:
 class _ray_mapper:
     """``map(fn, items)`` on Ray through robokit.cluster, or None (run here)."""
 
-    def __init__(self, address: str | None, what: str):
+    def __init__(self, address: str | None, what: str, num_gpus: float = 0):
         self.address, self.what, self._ctx = address, what, None
+        self.resources = {"num_gpus": num_gpus} if num_gpus else {}
 
     def __enter__(self):
         if self.address is None:
@@ -219,10 +221,15 @@ class _ray_mapper:
         except ImportError:
             raise InputError("--ray needs robokit.cluster (and Ray): pip install "
                              "hw5-robot-learning[cluster]") from None
+        import inspect
+
+        if self.resources and "num_gpus" not in inspect.signature(cluster.map_ordered).parameters:
+            raise InputError("--ray with --backend warp needs GPU tasks, which this "
+                             "robokit.cluster cannot reserve; run without --ray")
         self._ctx = cluster.session(None if self.address == "local" else self.address)
         self._ctx.__enter__()
         return lambda fn, items: cluster.map_ordered(
-            fn, items, num_cpus=1, desc=f"{self.what} (ray)", name=_task_name)
+            fn, items, num_cpus=1, desc=f"{self.what} (ray)", name=_task_name, **self.resources)
 
     def __exit__(self, *exc):
         if self._ctx is not None:

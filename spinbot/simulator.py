@@ -40,8 +40,6 @@ MJ_MAXVAL = 1e10
 #: RK4 steps (simulations x steps) one MuJoCo call makes at most, about 0.1 s: signals are
 #: handled between calls
 STEP_WORK = 1 << 16
-#: control periods between two looks at the stop flag of a group's thread
-CHECK_EVERY = 64
 
 
 class Unstable(InputError):
@@ -214,7 +212,7 @@ class Simulator:
 
         Per period: 4 numpy operations on (b, 6) arrays and one ``Batch.step`` (more when
         ``substeps`` makes a period longer than ``STEP_WORK``); ``stop`` is looked at every
-        ``CHECK_EVERY`` periods."""
+        period."""
         n = ff.shape[1]
         ids = None if b == batch.nsim else np.arange(b)
         state = batch.state[:b]  # live rows: time, qpos, qvel, ..., ctrl, ...
@@ -227,7 +225,7 @@ class Simulator:
         rest = [per_call] * (left // per_call) + ([left % per_call] if left % per_call else [])
         t0 = time.copy()
         for k in range(n):  # per control period, batched over the group's simulations
-            if stop is not None and k % CHECK_EVERY == 0 and stop.is_set():
+            if stop is not None and stop.is_set():  # about 0.1 us: every period
                 return "stopped"
             xk = lx[:, k]
             xk[...] = x
