@@ -45,6 +45,8 @@ class Excitation:
         shape = (self.batch, t.shape[1], 3)
         s = np.zeros(shape, np.float32)
         sd = np.zeros(shape, np.float32)
+        cycles, whole = np.empty(shape), np.empty(shape)  # reused: no fresh pages per term
+        ang, trig = np.empty(shape, np.float32), np.empty(shape, np.float32)
         two_pi = np.float32(2 * np.pi)
         for k in range(self.amp.shape[-1]):  # a few components: loop, arrays stay (B, n, 3)
             amp = self.amp[:, None, :, k].astype(np.float32)
@@ -52,17 +54,18 @@ class Excitation:
             if self.family == "chirp":
                 f0, f1 = self.freq[:, None, :, 0], self.freq[:, None, :, 1]
                 rate_k = (f1 - f0) / self.duration
-                cycles = (f0 + 0.5 * rate_k * t) * t + cyc0
+                np.multiply((f0 + 0.5 * rate_k * t), t, out=cycles)
                 rate = (two_pi * (f0 + rate_k * t)).astype(np.float32)
             else:
                 f = self.freq[:, None, :, k]
-                cycles = f * t + cyc0
+                np.multiply(f, t, out=cycles)
                 rate = (two_pi * f).astype(np.float32)
-            cycles -= np.floor(cycles)
-            ang = cycles.astype(np.float32)
+            cycles += cyc0
+            cycles -= np.floor(cycles, out=whole)
+            ang[...] = cycles
             ang *= two_pi
-            s += amp * np.sin(ang)
-            sd += (amp * rate) * np.cos(ang)
+            s += np.multiply(amp, np.sin(ang, out=trig), out=trig)
+            sd += np.multiply(amp * rate, np.cos(ang, out=trig), out=trig)
         s, sd = s.astype(float), sd.astype(float)
         if self.family == "random":  # soft-limit a random signal
             th = np.tanh(s)
