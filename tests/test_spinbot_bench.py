@@ -13,10 +13,13 @@ def test_bench_reports_every_rate():
         assert r[key] > 0
     assert r["generate_over_bare"] == pytest.approx(
         r["generate_samples_per_s"] / r["bare_steps_per_s"])
+    assert len(r["rounds"]) == 1 and len(r["load_average"]) == 3
+    assert r["wall_ratio_range"][0] == pytest.approx(r["rounds"][0]["wall_ratio"])
+    assert "warp" not in r  # the Warp backend only when asked for
 
 
 @pytest.mark.parametrize("kw", [dict(repeats=0), dict(samples=0), dict(threads=-1),
-                                dict(trajectories=1.5)])
+                                dict(trajectories=1.5), dict(warp_trajectories=0)])
 def test_bench_refuses_bad_sizes(kw):
     with pytest.raises(InputError):
         bench.run(**kw)

@@ -56,3 +56,13 @@ def test_warp_logs_obey_their_torques(pair):
     pos = dataclasses.replace(warp, **{k: v.reshape(b * n, 3) for k, v in log.items()})
     f = identify.fit(pos, "rigid")  # from the positions alone
     np.testing.assert_allclose([f.m1, f.m2, f.g], [1.0, 1.5, 9.81], rtol=1e-2)
+
+
+@pytest.mark.slow
+def test_bench_reports_the_warp_backend_apart():
+    pytest.importorskip("mujoco_warp")
+    from spinbot import bench
+
+    w = bench.run_warp(samples=20, trajectories=2, repeats=1)
+    assert w["device"] in ("cpu",) or w["device"].startswith("cuda")
+    assert w["samples"] == 40 and w["generate_samples_per_s"] > 0 and w["compile_s"] > 0
