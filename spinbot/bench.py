@@ -10,17 +10,39 @@ and the sensor model. The model before issue 9 (implicit PD inside the actuators
 
 from __future__ import annotations
 
+import math
 import os
 import time
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
-from robokit.config import is_int
+from robokit.config import check_fields, is_int, option
 from robokit.errors import InputError
 from spinbot.generation import GenerateConfig, generate
 from spinbot.model import build_model, load_spec
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """Options of ``spinbot bench``."""
+
+    samples: int = option(5000, help="samples per trajectory", unit="samples", integer=True,
+                          low=1)
+    trajectories: int = option(200, help="trajectories", integer=True, low=1)
+    threads: int = option(0, help="threads (0: all CPUs)", integer=True, low=0)
+    repeats: int = option(3, help="best of this many runs (each run's ratio is shown)",
+                          integer=True, low=1)
+    warp: bool = option(False, help="also measure --backend warp (MuJoCo Warp on its default "
+                                    "device; needs the [gpu] extra; on a CPU the first run "
+                                    "compiles for minutes)")
+    warp_trajectories: int = option(4096, help="trajectories (Warp worlds) of the Warp run",
+                                    integer=True, low=1)
+
+    def __post_init__(self):
+        check_fields(self)
 
 
 def _best(fn, repeats: int) -> float:
@@ -153,6 +175,33 @@ def run_warp(samples: int = 5000, trajectories: int = 4096, repeats: int = 3) ->
     t = _best(gen, repeats)
     return {"device": device, "samples": cfg.total, "trajectories": trajectories,
             "compile_s": compile_s, "generate_samples_per_s": cfg.total / t, "seconds": t}
+
+
+def format_report(r: dict) -> str:
+    """The lines ``spinbot bench`` prints for a :func:`run` result."""
+    out = [f"spinbot bench: {r['samples']} samples ({r['trajectories']} trajectories), "
+           f"threads {r['threads']}"]
+    for key, label, unit in (("generate_samples_per_s", "generate", "samples/s"),
+                             ("bare_steps_per_s", "bare Batch.step", "steps/s"),
+                             ("python_loop_samples_per_s", "Python loop", "samples/s")):
+        if key in r:
+            v = r[key]
+            shown = f"{v:>12,.0f}" if isinstance(v, (int, float)) and math.isfinite(v) else \
+                f"{'n/a':>12}"
+            out.append(f"  {label:<17} {shown} {unit}")
+    if "generate_over_bare" in r:
+        out.append(f"  generate / bare = {r['generate_over_bare']:.2f} (best of each), "
+                   f"generate / loop = {r['generate_over_loop']:.1f}")
+        lo, hi = r["wall_ratio_range"]
+        clo, chi = r["cpu_ratio_range"]
+        out.append(f"  generate / bare per round: {lo:.2f} to {hi:.2f} (wall clock), {clo:.2f} "
+                   f"to {chi:.2f} (CPU time); load average {r['load_average'][0]:.1f}")
+    if "warp" in r:
+        w = r["warp"]
+        out.append(f"  warp on {w['device']:<9} {w['generate_samples_per_s']:>12,.0f} samples/s "
+                   f"({w['trajectories']} worlds; kernels compiled or loaded in "
+                   f"{w['compile_s']:.1f} s, apart)")
+    return "\n".join(out)
 
 
 def consistency(ds) -> np.ndarray:

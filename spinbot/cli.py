@@ -8,37 +8,23 @@ declared once, on a config dataclass (``GenerateConfig``, ``ModelOverrides``, ``
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 from robokit import cli as hcli
-from robokit.config import add_options, check_fields, from_args, option
+from robokit.config import add_options, from_args
 from robokit.errors import InputError
 
 PROG = "spinbot"
 
 
-@dataclass(frozen=True)
-class BenchConfig:
-    """Options of ``spinbot bench``."""
+def __getattr__(name: str):
+    if name == "BenchConfig":  # the options of spinbot bench live in spinbot.bench (imported late)
+        from spinbot.bench import BenchConfig
 
-    samples: int = option(5000, help="samples per trajectory", unit="samples", integer=True,
-                          low=1)
-    trajectories: int = option(200, help="trajectories", integer=True, low=1)
-    threads: int = option(0, help="threads (0: all CPUs)", integer=True, low=0)
-    repeats: int = option(3, help="best of this many runs (each run's ratio is shown)",
-                          integer=True, low=1)
-    warp: bool = option(False, help="also measure --backend warp (MuJoCo Warp on its default "
-                                    "device; needs the [gpu] extra; on a CPU the first run "
-                                    "compiles for minutes)")
-    warp_trajectories: int = option(4096, help="trajectories (Warp worlds) of the Warp run",
-                                    integer=True, low=1)
-
-    def __post_init__(self):
-        check_fields(self)
+        return BenchConfig
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _add_input(p: argparse.ArgumentParser, what: str, flag: str | None = None) -> None:
@@ -140,6 +126,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_progress(c)
 
     b = sub.add_parser("bench", help="generation throughput vs bare physics and a Python loop")
+    from spinbot.bench import BenchConfig
+
     add_options(b, BenchConfig)
     b.add_argument("--json", action="store_true", help="print JSON")
     return p
@@ -424,7 +412,7 @@ def _bench(a) -> int:
     from robokit.atomic import dumps
     from spinbot import bench
 
-    cfg = from_args(BenchConfig, a)
+    cfg = from_args(bench.BenchConfig, a)
     if cfg.warp:
         _warp_note()
     r = bench.run(samples=cfg.samples, trajectories=cfg.trajectories, threads=cfg.threads,
@@ -432,28 +420,7 @@ def _bench(a) -> int:
     if a.json:
         print(dumps(r))
         return 0
-    print(f"spinbot bench: {r['samples']} samples ({r['trajectories']} trajectories), "
-          f"threads {r['threads']}")
-    for key, label, unit in (("generate_samples_per_s", "generate", "samples/s"),
-                             ("bare_steps_per_s", "bare Batch.step", "steps/s"),
-                             ("python_loop_samples_per_s", "Python loop", "samples/s")):
-        if key in r:
-            v = r[key]
-            shown = f"{v:>12,.0f}" if isinstance(v, (int, float)) and math.isfinite(v) else \
-                f"{'n/a':>12}"
-            print(f"  {label:<17} {shown} {unit}")
-    if "generate_over_bare" in r:
-        print(f"  generate / bare = {r['generate_over_bare']:.2f} (best of each), "
-              f"generate / loop = {r['generate_over_loop']:.1f}")
-        lo, hi = r["wall_ratio_range"]
-        clo, chi = r["cpu_ratio_range"]
-        print(f"  generate / bare per round: {lo:.2f} to {hi:.2f} (wall clock), {clo:.2f} to "
-              f"{chi:.2f} (CPU time); load average {r['load_average'][0]:.1f}")
-    if "warp" in r:
-        w = r["warp"]
-        print(f"  warp on {w['device']:<9} {w['generate_samples_per_s']:>12,.0f} samples/s "
-              f"({w['trajectories']} worlds; kernels compiled or loaded in "
-              f"{w['compile_s']:.1f} s, apart)")
+    print(bench.format_report(r))
     return 0
 
 
