@@ -35,11 +35,38 @@ SYNC_EVERY = 256
 _KERNELS = None
 
 
+class _silenced:
+    """Standard output and error closed at the file descriptors (Warp's native start-up prints
+    "Warp CUDA warning: ..." from C when a machine has no GPU; the one-line note says it)."""
+
+    def __enter__(self):
+        import os
+        import sys
+
+        for f in (sys.stdout, sys.stderr):
+            f.flush()
+        self._saved = [os.dup(1), os.dup(2)]
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, 1)
+        os.dup2(null, 2)
+        os.close(null)
+        return self
+
+    def __exit__(self, *exc):
+        import os
+
+        for fd, saved in zip((1, 2), self._saved, strict=True):
+            os.dup2(saved, fd)
+            os.close(saved)
+        return False
+
+
 def load():
     """(warp, mujoco_warp), or InputError in one line when the [gpu] extra is missing."""
     try:
-        import mujoco_warp
-        import warp
+        with _silenced():
+            import mujoco_warp
+            import warp
     except ImportError as exc:
         raise InputError(f"--backend warp needs MuJoCo Warp ({exc.name} is not installed): "
                          "pip install 'hw5-robot-learning[gpu]'") from None
@@ -63,12 +90,9 @@ def device_note() -> str | None:
 
 
 def _init(wp) -> None:
-    import contextlib
-    import io
-
     wp.config.quiet = True  # Warp's banner and compile messages stay off the terminal
     wp.config.log_level = 40  # warp.LOG_ERROR: no "Module ... load on device" lines
-    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+    with _silenced():
         wp.init()
 
 
