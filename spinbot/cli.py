@@ -8,14 +8,12 @@ declared once, on a config dataclass (``GenerateConfig``, ``ModelOverrides``, ``
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 from robokit import cli as hcli
-from robokit.config import add_options, from_args, option
+from robokit.config import add_options, from_args
 from robokit.errors import InputError
 
 PROG = "spinbot"
@@ -23,20 +21,12 @@ PROG = "spinbot"
 EXIT_NOT_CONVERGED = 3
 
 
-@dataclass(frozen=True)
-class BenchConfig:
-    """Options of ``spinbot bench``."""
+def __getattr__(name: str):
+    if name == "BenchConfig":  # the options of spinbot bench live in spinbot.bench (imported late)
+        from spinbot.bench import BenchConfig
 
-    samples: int = option(5000, help="samples per trajectory", unit="samples")
-    trajectories: int = option(200, help="trajectories")
-    threads: int = option(0, help="threads (0: all CPUs)")
-    repeats: int = option(3, help="best of this many runs")
-
-    def __post_init__(self):
-        for name, low in (("samples", 1), ("trajectories", 1), ("threads", 0), ("repeats", 1)):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < low:
-                raise InputError(f"{name} must be an integer >= {low}, got {v!r}")
+        return BenchConfig
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _add_input(p: argparse.ArgumentParser, what: str, flag: str | None = None) -> None:
@@ -138,6 +128,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_progress(c)
 
     b = sub.add_parser("bench", help="generation throughput vs bare physics and a Python loop")
+    from spinbot.bench import BenchConfig
+
     add_options(b, BenchConfig)
     b.add_argument("--json", action="store_true", help="print JSON")
     return p
@@ -153,6 +145,8 @@ def _generate(a) -> int:
 
     gen = from_args(GenerateConfig, a, overrides=from_args(ModelOverrides, a))
     shard_cfg = from_args(ShardConfig, a)
+    if gen.backend == "warp":
+        _warp_note()
     progress = hcli.progress_enabled(a.progress)
     if shard_cfg.sharded or a.ray.ray:
         return _generate_shards(a, gen, shard_cfg, progress)
@@ -169,14 +163,25 @@ def _generate(a) -> int:
     return 0
 
 
+def _warp_note() -> None:
+    """--backend warp: one line if MuJoCo Warp is missing (InputError) or has no GPU."""
+    from spinbot.warp_backend import device_note
+
+    note = device_note()
+    if note:
+        print(f"{PROG}: note: {note}", file=sys.stderr)
+
+
 def _generate_shards(a, gen, shard_cfg, progress: bool) -> int:
     from spinbot import shards
 
     if a.out.suffix.lower() in (".txt", ".npz", ".csv", ".parquet"):
         raise InputError(f"{a.out}: a sharded dataset is a folder; give --out DIR/")
+    # Warp work reserves a GPU per shard task, so Ray places it on a GPU node (docs/cluster.md)
     with a.ray.session():
-        man = shards.generate_shards(a.out, gen, shard_cfg, mapper=_mapper(a.ray, "generate"),
-                                     progress=progress, threads=1 if a.ray.ray else None)
+        man = shards.generate_shards(
+            a.out, gen, shard_cfg, progress=progress, threads=1 if a.ray.ray else None,
+            mapper=_mapper(a.ray, "generate", num_gpus=1 if gen.backend == "warp" else 0))
     made = len(man["made_now"])
     kept = len(man["shards"]) - made
     print(f"wrote {man['rows']} samples ({gen.trajectories} x {gen.samples}) as "
@@ -194,11 +199,11 @@ def _task_name(task) -> str:
     return Path(name or "?").name
 
 
-def _mapper(backend, what: str):
+def _mapper(backend, what: str, num_gpus: float = 0):
     """The shards' ``map(fn, items)`` on Ray, or None (one after the other, here)."""
     if not backend.ray:
         return None
-    return backend.mapper(num_cpus=1, desc=f"{what} (ray)", name=_task_name)
+    return backend.mapper(num_cpus=1, num_gpus=num_gpus, desc=f"{what} (ray)", name=_task_name)
 
 
 # ---------------------------------------------------------------- identify
@@ -402,25 +407,15 @@ def _bench(a) -> int:
     from robokit.atomic import dumps
     from spinbot import bench
 
-    cfg = from_args(BenchConfig, a)
+    cfg = from_args(bench.BenchConfig, a)
+    if cfg.warp:
+        _warp_note()
     r = bench.run(samples=cfg.samples, trajectories=cfg.trajectories, threads=cfg.threads,
-                  repeats=cfg.repeats)
+                  repeats=cfg.repeats, warp=cfg.warp, warp_trajectories=cfg.warp_trajectories)
     if a.json:
         print(dumps(r))
         return 0
-    print(f"spinbot bench: {r['samples']} samples ({r['trajectories']} trajectories), "
-          f"threads {r['threads']}")
-    for key, label, unit in (("generate_samples_per_s", "generate", "samples/s"),
-                             ("bare_steps_per_s", "bare Batch.step", "steps/s"),
-                             ("python_loop_samples_per_s", "Python loop", "samples/s")):
-        if key in r:
-            v = r[key]
-            shown = f"{v:>12,.0f}" if isinstance(v, (int, float)) and math.isfinite(v) else \
-                f"{'n/a':>12}"
-            print(f"  {label:<17} {shown} {unit}")
-    if "generate_over_bare" in r:
-        print(f"  generate / bare = {r['generate_over_bare']:.2f}, "
-              f"generate / loop = {r['generate_over_loop']:.1f}")
+    print(bench.format_report(r))
     return 0
 
 

@@ -120,3 +120,61 @@ def test_replay_reproduces_the_dataset_and_follows_other_models():
     bare = dataclasses.replace(ds, q_des=None, qd_des=None)
     with pytest.raises(InputError, match="no desired trajectory"):
         replay(bare)
+
+
+@pytest.mark.parametrize("bad", [None, "abc", 5, {"samples": 10}])
+def test_library_entry_points_refuse_wrong_types(bad):
+    from spinbot.generation import replay
+
+    with pytest.raises(InputError, match="GenerateConfig"):
+        generate_dataset(bad)
+    with pytest.raises(InputError, match="GenerateConfig"):
+        next(generate(bad))
+    with pytest.raises(InputError, match="Dataset"):
+        replay(bad)
+
+
+@pytest.mark.parametrize("kw,msg", [
+    (dict(substeps=10**9), "--substeps must be an integer in \\[1, 1000\\]"),
+    (dict(substeps=0), "--substeps"), (dict(samples=True), "--samples"),
+    (dict(fmax=0.0), "--fmax"), (dict(margin=float("inf")), "--margin"),
+    (dict(threads=1.5), "--threads"), (dict(backend="gpu"), "backend must be one of cpu, warp"),
+])
+def test_bounds_are_declared(kw, msg):
+    with pytest.raises(InputError, match=msg):
+        GenerateConfig(**kw)
+
+
+def test_the_cpu_path_never_imports_warp():
+    import subprocess
+    import sys
+
+    code = ("import sys; from spinbot.generation import GenerateConfig, generate_dataset; "
+            "generate_dataset(GenerateConfig(samples=20)); "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('warp', 'mujoco_warp')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("sig,status", [("SIGINT", 130), ("SIGTERM", 143)])
+def test_long_generation_honours_signals(tmp_path, sig, status):
+    """A signal inside a long simulation ends the command within a few MuJoCo calls, with
+    its status and one line, and leaves nothing behind (issue 19)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "big.npz"
+    cmd = [sys.executable, "-m", "spinbot", "generate", "--out", str(out), "--samples", "20000",
+           "--trajectories", "64", "--substeps", "200"]  # about 2.6e8 RK4 steps: many minutes
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)
+    assert p.poll() is None, p.communicate()
+    t0 = time.monotonic()
+    p.send_signal(getattr(signal, sig))
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == status, err
+    assert time.monotonic() - t0 < 30
+    assert err.count("\n") == 1, err
+    assert list(tmp_path.iterdir()) == []
