@@ -14,10 +14,12 @@ import importlib.util as _util
 
 from robokit import __version__
 
-#: Gymnasium ids (namespace ``robolearn``) -> (entry point, max_episode_steps)
+#: Gymnasium ids (namespace ``robolearn``) -> (entry point, max_episode_steps). The thrower's
+#: episodes end in a true terminal state after 99 steps (torque) or one throw (episodic): no
+#: TimeLimit, which would mark that step truncated too. The Spinbot stops at its 2 s limit.
 GYM_ENVS = {
-    "robolearn/ThrowerTorque-v0": ("robolearn.gym:ThrowerTorque", 99),
-    "robolearn/ThrowerEpisodic-v0": ("robolearn.gym:ThrowerEpisodic", 1),
+    "robolearn/ThrowerTorque-v0": ("robolearn.gym:ThrowerTorque", None),
+    "robolearn/ThrowerEpisodic-v0": ("robolearn.gym:ThrowerEpisodic", None),
     "robolearn/SpinbotTracking-v0": ("robolearn.gym:SpinbotTracking", 1000),
 }
 

@@ -14,11 +14,18 @@ Domains and tasks:
 
 from __future__ import annotations
 
-from dm_control.rl import control
+import inspect
+import numbers
+from typing import TYPE_CHECKING
+
+import numpy as np
 
 from robokit.errors import InputError
 from spinbot import env as spinbot_env
 from thrower import env as thrower_env
+
+if TYPE_CHECKING:
+    from dm_control.rl import control
 
 _DOMAINS = {"spinbot": spinbot_env, "thrower": thrower_env}
 
@@ -36,7 +43,31 @@ def load(domain: str, task: str, task_kwargs: dict | None = None,
     if task not in tasks:
         raise InputError(f"unknown task {task!r} for {domain}; choose one of "
                          f"{', '.join(sorted(tasks))}")
-    return tasks[task](**(task_kwargs or {}), environment_kwargs=environment_kwargs or {})
+    factory = tasks[task]
+    kwargs = _checked_kwargs(factory, domain, task, task_kwargs, environment_kwargs)
+    return factory(**kwargs, environment_kwargs=dict(environment_kwargs or {}))
+
+
+def _checked_kwargs(factory, domain: str, task: str, task_kwargs, environment_kwargs) -> dict:
+    """``task_kwargs`` checked at the boundary: a dict of the task's keywords, ``random`` a
+    seed (an integer >= 0), a ``numpy.random.RandomState`` or None."""
+    for label, value in (("task_kwargs", task_kwargs), ("environment_kwargs", environment_kwargs)):
+        if value is not None and not isinstance(value, dict):
+            raise InputError(f"{label} must be a dict or None, got {type(value).__name__}")
+    kwargs = dict(task_kwargs or {})
+    valid = [p for p in inspect.signature(factory).parameters if p != "environment_kwargs"]
+    unknown = sorted(set(kwargs) - set(valid))
+    if unknown:
+        raise InputError(f"unknown task_kwargs {', '.join(map(repr, unknown))} for {domain}/{task}; "
+                         f"valid: {', '.join(valid)}")
+    seed = kwargs.get("random")
+    ok = (seed is None or isinstance(seed, np.random.RandomState)
+          or (isinstance(seed, numbers.Integral) and not isinstance(seed, bool)
+              and 0 <= int(seed) < 2**32))
+    if not ok:
+        raise InputError(f"task_kwargs['random'] must be a seed (an integer in [0, 2**32)), a "
+                         f"numpy.random.RandomState or None, got {seed!r}")
+    return kwargs
 
 
 def all_tasks() -> list[tuple[str, str]]:

@@ -1,20 +1,33 @@
 """The Spinbot's dm_env tasks (dm_control suite style): Physics with named accessors, Tasks,
-and the domain's task registry ``SUITE``. ``robolearn.suite`` collects the domains."""
+and the domain's task registry ``SUITE``. ``robolearn.suite`` collects the domains.
+
+An action is checked (shape, real numbers, finite: :class:`robokit.errors.InputError`
+otherwise) and clipped to the force limits."""
 
 from __future__ import annotations
 
-import numpy as np
-from dm_control import mujoco as dm_mujoco
-from dm_control.rl import control
-from dm_control.suite import base
-from dm_control.utils import containers
+from robokit import gl
 
-from robokit.env import observation
+gl.quiet_import_dm_control()  # dm_control's automatic GL choice warns without a display
+
+import numpy as np  # noqa: E402
+from dm_control import mujoco as dm_mujoco  # noqa: E402
+from dm_control.rl import control  # noqa: E402
+from dm_control.suite import base  # noqa: E402
+from dm_control.utils import containers  # noqa: E402
+
+from robokit.env import check_action, observation  # noqa: E402
 
 SUITE = containers.TaggedTasks()
 
+
 class SpinbotPhysics(dm_mujoco.Physics):
-    """Spinbot physics with named accessors."""
+    """Spinbot physics with named accessors; rendering chooses the headless GL backend when
+    it starts (:func:`robokit.gl.activate`)."""
+
+    def _make_rendering_contexts(self):
+        gl.activate()
+        super()._make_rendering_contexts()
 
     def joint_positions(self) -> np.ndarray:
         return self.named.data.qpos[["q1", "q2", "q3"]].copy()
@@ -66,6 +79,10 @@ class SpinbotTracking(base.Task):
         q, qd = self._exc.evaluate(np.array([0.0]))
         physics.named.data.qpos[["q1", "q2", "q3"]] = q[0, 0]
         physics.named.data.qvel[["q1", "q2", "q3"]] = qd[0, 0]
+
+    def before_step(self, action, physics):
+        lim = np.asarray(SPINBOT_FORCE_LIMITS)
+        physics.set_control(check_action(action, (3,), -lim, lim, name="joint forces [N, N m, N]"))
 
     def _reference(self, physics):
         if self._exc is None:  # before the first episode (specs are read from an observation)

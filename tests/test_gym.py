@@ -16,13 +16,69 @@ from robolearn import suite
 IDS = {"robolearn/ThrowerTorque-v0": ("thrower", "torque", 99),
        "robolearn/ThrowerEpisodic-v0": ("thrower", "episodic", 1),
        "robolearn/SpinbotTracking-v0": ("spinbot", "tracking", 1000)}
+#: the TimeLimit each id is registered with (the thrower's episodes end themselves, terminal)
+TIME_LIMITS = {"robolearn/ThrowerTorque-v0": None, "robolearn/ThrowerEpisodic-v0": None,
+               "robolearn/SpinbotTracking-v0": 1000}
 
 
 def test_registered_ids_cover_the_suite():
     assert set(robolearn.GYM_ENVS) == set(IDS)
     assert {(d, t) for d, t, _ in IDS.values()} == set(suite.ALL_TASKS)
-    for env_id, (_, _, steps) in IDS.items():
+    for env_id, steps in TIME_LIMITS.items():
         assert gym.spec(env_id).max_episode_steps == steps
+
+
+@pytest.mark.parametrize("env_id", sorted(IDS))
+def test_check_env_on_gym_make_passes(env_id):
+    """Gymnasium's checker on what users pass it, ``gym.make(id)`` (wrappers included): the
+    only warning is the checker's own note that it prefers the unwrapped environment."""
+    env = gym.make(env_id)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env)
+    assert all("unwrapped" in str(w.message) for w in caught), [str(w.message) for w in caught]
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", sorted(IDS))
+def test_spaces_are_float32_and_observations_finite(env_id):
+    env = gym.make(env_id)
+    assert env.action_space.dtype == np.float32 and env.observation_space.dtype == np.float32
+    obs, _ = env.reset(seed=0)
+    assert obs.dtype == np.float32 and env.observation_space.contains(obs)
+    obs, reward, *_ = env.step(env.action_space.high)  # the most violent action in the Box
+    assert obs.dtype == np.float32 and np.all(np.isfinite(obs)) and np.isfinite(reward)
+
+
+@pytest.mark.parametrize("env_id", sorted(IDS))
+@pytest.mark.parametrize("bad, words", [("nan", "NaN or infinite"), ("shape", "must have shape"),
+                                        ("text", "real numbers")])
+def test_bad_actions_are_one_line_input_errors(env_id, bad, words):
+    from robokit.errors import InputError
+
+    env = gym.make(env_id).unwrapped
+    env.reset(seed=0)
+    n = env.action_space.shape[0]
+    action = {"nan": np.full(n, np.nan), "shape": np.zeros(n + 1), "text": ["x"] * n}[bad]
+    with pytest.raises(InputError, match=words) as exc:
+        env.step(action)
+    assert "\n" not in str(exc.value)
+
+
+def test_reward_scale_scales_the_reward():
+    a = gym.make("robolearn/ThrowerTorque-v0")
+    b = gym.make("robolearn/ThrowerTorque-v0", reward_scale=1e-4)
+    a.reset(seed=0)
+    b.reset(seed=0)
+    for _ in range(99):
+        _, ra, terminated, _, _ = a.step(np.array([0.1, -0.2]))
+        _, rb, *_ = b.step(np.array([0.1, -0.2]))
+        assert rb == pytest.approx(1e-4 * ra, rel=1e-12)
+    assert terminated
+    from robokit.errors import InputError
+
+    with pytest.raises(InputError, match="reward_scale"):
+        gym.make("robolearn/ThrowerTorque-v0", reward_scale=0.0)
 
 
 @pytest.mark.parametrize("env_id", sorted(IDS))
@@ -49,25 +105,27 @@ def test_episode_matches_the_dm_env_episode(env_id):
 
     def same(flat, observation):
         assert list(layout) == list(observation)
-        for k, v in observation.items():
-            np.testing.assert_array_equal(flat[layout[k]], np.ravel(v))
+        for k, v in observation.items():  # float32 observations of the float64 suite's
+            np.testing.assert_array_equal(flat[layout[k]], np.ravel(v).astype(np.float32))
 
     same(obs, ts.observation)
     rng = np.random.default_rng(0)
     n = 0
     while True:
-        a = rng.uniform(-1, 1, env.action_space.shape)
+        a = rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
         obs, reward, terminated, truncated, _ = env.step(a)
         ts = dm.step(a * limit)  # the Gymnasium action is a fraction of the actuator limit
         n += 1
         same(obs, ts.observation)
         assert reward == ts.reward
         assert (terminated or truncated) == ts.last()
+        assert not (terminated and truncated)
         if ts.last():
             break
     assert n == steps
-    # the thrower's horizon is part of its task; the Spinbot's 2 s limit is a truncation
-    assert terminated == (domain == "thrower")
+    # a throw ends in a true terminal state (discount 0); the Spinbot's 2 s limit truncates
+    assert terminated == (domain == "thrower") == (ts.discount == 0.0)
+    assert truncated == (domain == "spinbot")
 
 
 def test_same_seed_same_episode():
@@ -114,7 +172,7 @@ def test_episodic_batch_is_the_single_steps():
     for theta, o, r in zip(thetas, obs, rewards, strict=True):
         env.reset(seed=0)
         o1, r1, term, trunc, _ = env.step(theta)
-        assert term  # (the TimeLimit wrapper also sets truncated at its one step)
+        assert term and not trunc  # a true terminal state, no TimeLimit
         assert r1 == r
         np.testing.assert_array_equal(o1, o)
 
@@ -122,6 +180,7 @@ def test_episodic_batch_is_the_single_steps():
 def test_si_actions_and_scale():
     env = gym.make("robolearn/SpinbotTracking-v0", si_actions=True)
     np.testing.assert_array_equal(env.action_space.high, [100, 50, 200])
+    assert env.action_space.dtype == np.float32
     norm = gym.make("robolearn/SpinbotTracking-v0").unwrapped
     np.testing.assert_array_equal(norm.to_si([1, -1, 0.5]), [100, -50, 100])
 
