@@ -87,3 +87,29 @@ def test_every_element_named(name, model):
         start = 1 if kind == "BODY" else 0  # the world body
         for i in range(start, getattr(model, count)):
             assert mujoco.mj_id2name(model, obj, i), f"{name}: unnamed {kind.lower()} {i}"
+
+
+XMLS = sorted(MODELS.glob("*/*.xml"))
+
+
+@pytest.mark.parametrize("path", XMLS, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_every_xml_file_parses_with_every_mjcf_reader(path):
+    """Well-formed XML (no ``--`` inside comments, which MuJoCo tolerates and others do
+    not): Python's xml.etree, dm_control's PyMJCF (then 100 physics steps) and MjSpec."""
+    import xml.etree.ElementTree as ET
+
+    from dm_control import mjcf
+
+    ET.parse(path)
+    model = mjcf.from_path(str(path))
+    physics = mjcf.Physics.from_mjcf_model(model)
+    t0 = physics.data.time
+    for _ in range(100):
+        physics.step()
+    assert physics.data.time > t0 and np.all(np.isfinite(physics.data.qpos))
+    spec = mujoco.MjSpec.from_file(str(path))
+    assert spec.compile() is not None
+
+
+def test_xml_files_are_found():
+    assert {p.parent.name for p in XMLS} == {p.name for p in FOLDERS} and len(XMLS) >= 8

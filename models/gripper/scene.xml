@@ -1,6 +1,6 @@
 <mujoco model="gripper scene">
   <!-- the gripper on its own, fixed in the world, for inspection; it is used mounted at the
-       Spinbot's site E (spinbot generate --end-effector gripper) -->
+       Spinbot's site E (the command spinbot generate with the end-effector option set to gripper) -->
   <include file="gripper.xml"/>
 
   <statistic center="0.1 0 0.05" extent="0.5"/>

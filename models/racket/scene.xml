@@ -1,6 +1,6 @@
 <mujoco model="racket scene">
   <!-- the racket on its own, fixed in the world, for inspection; it is used mounted at the
-       Spinbot's site E (spinbot generate --end-effector racket) -->
+       Spinbot's site E (the command spinbot generate with the end-effector option set to racket) -->
   <include file="racket.xml"/>
 
   <statistic center="0.1 0 0.05" extent="0.5"/>
