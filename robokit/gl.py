@@ -93,8 +93,12 @@ def activate() -> str | None:
     With the user's MUJOCO_GL, or on a desktop, nothing changes. Otherwise (Linux, no display,
     MUJOCO_GL unset) EGL, else OSMesa, is made the backend of MuJoCo's ``mujoco.Renderer`` and
     of dm_control's ``Physics.render``, whether or not they are imported yet; MUJOCO_GL (and
-    PYOPENGL_PLATFORM) are set for what is imported later and for child processes."""
-    global ACTIVE
+    PYOPENGL_PLATFORM) are set for what is imported later and for child processes. An
+    invalid MUJOCO_GL that :func:`setup` set aside is reported here, in one line, once."""
+    global ACTIVE, NOTE
+    if NOTE:  # the user's invalid MUJOCO_GL matters now, when rendering starts: said once
+        print(f"warning: {NOTE}", file=sys.stderr)
+        NOTE = None
     if os.environ.get("MUJOCO_GL") or not headless():
         return os.environ.get("MUJOCO_GL") or None
     backend = choose_backend()

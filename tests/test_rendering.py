@@ -51,7 +51,30 @@ def test_render_bad_input(tmp_path, args, word):
     assert not any(tmp_path.iterdir())
 
 
-def test_invalid_mujoco_gl_is_reported(tmp_path):
+def test_invalid_mujoco_gl_is_set_aside_and_reported_when_rendering_starts(monkeypatch, capsys):
+    """An invalid MUJOCO_GL would make ``import mujoco`` fail: setup() sets it aside without a
+    word (a command that does not render says nothing about it), and activate(), when
+    rendering starts, reports it in one line, once."""
+    import os
+    import sys
+
+    monkeypatch.setenv("MUJOCO_GL", "nonsense")
+    monkeypatch.setattr(gl, "NOTE", None)
+    monkeypatch.delitem(sys.modules, "mujoco", raising=False)  # as before its import
+    monkeypatch.setattr(gl, "activate", lambda: "egl")  # setup's up-front choice, stubbed
+    gl.setup()
+    assert "MUJOCO_GL" not in os.environ and capsys.readouterr().err == ""
+    assert "not a MuJoCo GL backend" in gl.NOTE
+    monkeypatch.undo()
+    monkeypatch.setattr(gl, "NOTE", "MUJOCO_GL='nonsense' is not a MuJoCo GL backend")
+    monkeypatch.setenv("MUJOCO_GL", "egl")
+    gl.activate()
+    gl.activate()
+    err = capsys.readouterr().err
+    assert err.count("not a MuJoCo GL backend") == 1 and len(err.splitlines()) == 1
+
+
+def test_invalid_mujoco_gl_does_not_stop_a_render(tmp_path):
     import os
     import subprocess
     import sys
@@ -60,7 +83,8 @@ def test_invalid_mujoco_gl_is_reported(tmp_path):
     r = subprocess.run([sys.executable, "-m", "thrower", "render", "--out", "v.mp4", "--stride",
                         "20", "--width", "64", "--height", "48"], cwd=tmp_path, env=env,
                        capture_output=True, text=True)
-    assert "not a MuJoCo GL backend" in r.stderr
+    assert r.returncode == 0 and (tmp_path / "v.mp4").stat().st_size > 0, r.stderr
+    assert "Traceback" not in r.stderr and len(r.stderr.splitlines()) <= 1
 
 
 def test_learning_grid_from_a_run(tmp_path):

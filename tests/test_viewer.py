@@ -168,3 +168,20 @@ def test_robokit_viewer_imports_no_domain():
             "if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("gl_value", ["bogus", "egl"])
+def test_view_without_display_is_one_line_whatever_mujoco_gl(gl_value):
+    """`MUJOCO_GL=bogus thrower view` on a machine without a display: status 2 and one line
+    (an invalid MUJOCO_GL is set aside silently; the viewer's reason is the missing display)."""
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    env["MUJOCO_GL"] = gl_value
+    out = subprocess.run([sys.executable, "-m", "thrower", "view"], capture_output=True,
+                         text=True, env=env, timeout=300)
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("thrower: error: no display"), out.stderr
