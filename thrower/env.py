@@ -183,10 +183,12 @@ class _ThrowerTask(base.Task):
         obs = self._observe(physics)
         if all(np.all(np.isfinite(v)) for v in obs.values()) and not physics.diverged:
             self._last_obs = obs
-        elif self._last_obs is not None:  # diverged: the last finite observation
-            physics.diverged = True
+            return obs
+        physics.diverged = True
+        if self._last_obs is not None:  # diverged: the last finite observation
             return observation(**self._last_obs)
-        return obs
+        return observation(**{k: np.nan_to_num(v, nan=0.0, posinf=0.0, neginf=0.0)
+                              for k, v in obs.items()})
 
     def get_termination(self, physics):
         return 0.0 if (self._done or physics.diverged) else None
