@@ -72,7 +72,7 @@ def setup() -> str | None:
         NOTE = (f"MUJOCO_GL={user!r} is not a MuJoCo GL backend (use egl, osmesa, glfw or glx); "
                 "it was ignored")
     if "mujoco" not in sys.modules:
-        return activate()
+        return _choose_now()
     return choose_backend()
 
 
@@ -95,10 +95,16 @@ def activate() -> str | None:
     of dm_control's ``Physics.render``, whether or not they are imported yet; MUJOCO_GL (and
     PYOPENGL_PLATFORM) are set for what is imported later and for child processes. An
     invalid MUJOCO_GL that :func:`setup` set aside is reported here, in one line, once."""
-    global ACTIVE, NOTE
+    global NOTE
     if NOTE:  # the user's invalid MUJOCO_GL matters now, when rendering starts: said once
         print(f"warning: {NOTE}", file=sys.stderr)
         NOTE = None
+    return _choose_now()
+
+
+def _choose_now() -> str | None:
+    """:func:`activate`'s choice, without its note."""
+    global ACTIVE
     if os.environ.get("MUJOCO_GL") or not headless():
         return os.environ.get("MUJOCO_GL") or None
     backend = choose_backend()

@@ -61,7 +61,7 @@ def test_invalid_mujoco_gl_is_set_aside_and_reported_when_rendering_starts(monke
     monkeypatch.setenv("MUJOCO_GL", "nonsense")
     monkeypatch.setattr(gl, "NOTE", None)
     monkeypatch.delitem(sys.modules, "mujoco", raising=False)  # as before its import
-    monkeypatch.setattr(gl, "activate", lambda: "egl")  # setup's up-front choice, stubbed
+    monkeypatch.setattr(gl, "_choose_now", lambda: "egl")  # the up-front choice, stubbed
     gl.setup()
     assert "MUJOCO_GL" not in os.environ and capsys.readouterr().err == ""
     assert "not a MuJoCo GL backend" in gl.NOTE
