@@ -56,8 +56,11 @@ def renderer(model, width: int, height: int, tile: bool = False) -> Iterator:
     ``tile``: a part of a larger frame, exempt from the multiple-of-16 rule."""
     import mujoco
 
+    from robokit import gl
+
     if not tile:
         check_size(width, height, model)
+    gl.activate()  # the headless backend is chosen when rendering starts, never at import
     try:
         r = mujoco.Renderer(model, height=height, width=width)
     except Exception as exc:  # noqa: BLE001 - the GL stack raises many kinds
