@@ -81,7 +81,7 @@ def test_grid_tiles(tmp_path):
 
 @pytest.mark.parametrize("args,words", [
     (["--stride", "100000"], ["--stride", "1..99", "100000"]),
-    (["--stride", "0"], ["--stride", "1..99"]),
+    (["--stride", "0"], ["--stride", ">= 1", "got 0"]),
     (["--theta", ",".join(["1e6"] * 10)], ["unstable"]),
 ])
 def test_render_refuses_in_one_line(tmp_path, in_process, args, words):
