@@ -7,8 +7,8 @@ import pytest
 
 from robokit.atomic import dumps
 from robokit.errors import InputError
-from thrower import experiments, exploration
-from thrower.search import SearchConfig, run_many
+from thrower import experiments, exploration, summary
+from thrower.search import METHODS, SearchConfig, run_many
 from thrower.task import ThrowConfig, ThrowTask
 
 SMALL = experiments.SweepConfig(trials=2, iterations=3, episodes=5)
@@ -21,7 +21,8 @@ def task():
 
 
 def same(a, b) -> bool:
-    return all(np.array_equal(np.asarray(a[k]), np.asarray(b[k]), equal_nan=True) for k in KEYS)
+    return all(np.array_equal(np.asarray(getattr(a, k)), np.asarray(getattr(b, k)), equal_nan=True)
+               for k in KEYS)
 
 
 def test_the_homework_sweep_on_ray_equals_the_local_one_bit_for_bit(task, ray_session):
@@ -34,6 +35,16 @@ def test_the_homework_sweep_on_ray_equals_the_local_one_bit_for_bit(task, ray_se
     # and each equals its configuration run alone here (side by side changes nothing)
     (alone,) = run_many([configs["cmaes"]], task.rewards, task.n_weights)
     assert same(alone, local["cmaes"])
+    assert {c.method for c in configs.values()} == set(METHODS)  # the whole family
+
+
+def test_the_family_is_the_same_for_any_thread_count():
+    configs = experiments.compare_configs(experiments.SweepConfig(trials=2, iterations=2,
+                                                                  episodes=4))
+    one = experiments.run_configs(configs, ThrowConfig(physics="fast", threads=1))
+    two = experiments.run_configs(configs, ThrowConfig(physics="fast", threads=2))
+    for key in configs:
+        assert same(one[key], two[key]), key
 
 
 def test_exploration_on_ray_equals_the_local_one(task, ray_session):
@@ -65,15 +76,46 @@ def test_summaries_are_strict_json_and_say_why_a_value_is_missing():
     assert best["theta"] is None and "no configuration" in best["why"]
 
 
+def test_t_interval_is_the_student_t_formula():
+    x = np.array([-3.0, -1.0, -2.5, -0.5, np.nan])
+    mean, ci, n = summary.t_interval(x)
+    v = x[:4]
+    half = 3.182446305284263 * np.std(v, ddof=1) / 2  # t(0.975, 3) s / sqrt(4)
+    assert n == 4 and mean == pytest.approx(-1.75) and ci == pytest.approx([-1.75 - half, -1.75 + half])
+    assert summary.t_interval(np.array([1.0])) == (1.0, None, 1)
+
+
+def test_the_headline_is_the_final_mean_policy_at_the_reference_physics(task):
+    cfg = SMALL.search(method="cmaes")
+    res = experiments.run_configs({"c": cfg}, task)
+    mp = experiments.mean_policy_returns(res)["c"]
+    ref = experiments.reference_task()
+    assert ref.params.substeps == experiments.REFERENCE_SUBSTEPS and ref.model.opt.integrator == 1
+    assert np.array_equal(mp, ref.rewards(res["c"].mu[:, -1]))
+    s = experiments.summarize(res, {"c": mp})["c"]
+    assert s["mean_policy"]["return"] == pytest.approx(float(np.mean(mp)))
+    assert s["mean_policy"]["per_trial"] == mp.tolist()
+    # the reference is converged: RK4 at 32 substeps gives the same throws to 1e-6 m and 1e-8
+    import dataclasses
+
+    import mujoco
+
+    t32 = ThrowTask(dataclasses.replace(ThrowConfig(), physics="fast", substeps=32))
+    t32.model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    a, b = ref.rollout(res["c"].mu[:, -1]), t32.rollout(res["c"].mu[:, -1])
+    assert np.max(np.abs(a.ball_final - b.ball_final)) < 1e-6
+    np.testing.assert_allclose(a.reward, b.reward, rtol=1e-8)
+
+
 def test_curves_round_trip_and_iteration_thetas(tmp_path, task):
     cfg = SMALL.search(alpha=0.4)
     res = experiments.run_configs({"run": cfg}, task)
     experiments.save_curves(res, tmp_path / experiments.CURVES)
     back = experiments.load_curves(tmp_path / experiments.CURVES)
     for name in experiments.CURVE_ARRAYS:
-        assert np.array_equal(back["run"][name], res["run"][name], equal_nan=True)
+        assert np.array_equal(back["run"][name], getattr(res["run"], name), equal_nan=True)
     thetas, labels = experiments.iteration_thetas(tmp_path, [0, 3])
-    assert np.array_equal(thetas[0], np.zeros(10)) and np.array_equal(thetas[1], res["run"]["mu"][0, 3])
+    assert np.array_equal(thetas[0], np.zeros(10)) and np.array_equal(thetas[1], res["run"].mu[0, 3])
     with pytest.raises(InputError, match="outside 0..3"):
         experiments.iteration_thetas(tmp_path, [4])
     (tmp_path / "bad.npz").write_bytes(b"not a zip")
@@ -98,7 +140,14 @@ def test_load_theta_refuses_what_is_not_a_theta(tmp_path):
 def test_homework_writes_only_what_its_parts_make(tmp_path, task):
     doc = experiments.homework(tmp_path, task, SMALL, parts=("compare",))
     assert set(doc["configurations"]) == set(experiments.compare_configs())
-    assert doc["figures"] == ["e_learned_sigma.png", "compare_methods.png"]
+    assert doc["figures"] == ["d_learning_rates.png", "e_learned_sigma.png",
+                              "f_natural_gradient.png", "compare_methods.png"]
+    for key, s in doc["configurations"].items():  # the headline and what stands beside it
+        mp, ex = s["mean_policy"], s["exploratory"]
+        assert mp["physics"] == "reference" and mp["trials"] == 2, key
+        assert mp["ci95"][0] <= mp["return"] <= mp["ci95"][1]
+        assert ex["ci95"][0] <= ex["return"] <= ex["ci95"][1]
+        assert ex["return"] == s["final_mean_return"]
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
         ["best_theta.json", "curves.npz", "summary.json", *doc["figures"]])
     assert doc["best"]["return"] == max(s["best_return"] for s in doc["configurations"].values())
@@ -122,8 +171,8 @@ def test_explore_config_refuses_bad_values(kw, word):
 
 def test_ray_tasks_get_one_thread_and_the_same_task(task):
     tc = ThrowConfig(measure="closest")
-    t = experiments._worker_task(tc)
-    assert t.config == tc and experiments._worker_task(tc) is t
+    t = experiments.worker_task(tc)
+    assert t.config == tc and experiments.worker_task(tc) is t
 
 
 def test_a_failed_trial_keeps_the_finished_configurations(tmp_path, monkeypatch):
@@ -149,10 +198,10 @@ def test_a_failed_trial_keeps_the_finished_configurations(tmp_path, monkeypatch)
         experiments.run_configs(configs, ThrowConfig(physics="fast"), ray=True)
     assert list(info.value.results) == ["a"] and info.value.failed == ["configuration 'b' trial 1"]
     local = experiments.run_configs({"a": configs["a"]}, ThrowConfig(physics="fast"), ray=False)
-    assert np.array_equal(info.value.results["a"]["mean_return"], local["a"]["mean_return"],
+    assert np.array_equal(info.value.results["a"].mean_return, local["a"].mean_return,
                           equal_nan=True)
 
-    monkeypatch.setattr(experiments, "homework_configs", lambda sweep=None: configs)
+    monkeypatch.setattr(experiments.protocol, "configs", lambda part, sweep=None: configs)
     monkeypatch.setattr(experiments, "backend",
                         lambda *a, **k: contextlib.nullcontext(None))
     with pytest.raises(experiments.SweepFailed) as info:

@@ -5,11 +5,16 @@ import pytest
 
 from robokit.errors import InputError
 from thrower.search import (
+    CEM,
     CMAES,
     OPTIMIZERS,
+    PGPE,
+    PIBB,
     REPS,
+    SNES,
     NaturalGradient,
     PolicyGradient,
+    PoWER,
     SearchConfig,
     grad_log_normal,
     log_normal,
@@ -70,15 +75,17 @@ def test_reps_weights_meet_the_kl_bound():
 
 def test_each_method_has_its_own_optimizer_class():
     assert OPTIMIZERS == {"pg": PolicyGradient, "natural": NaturalGradient, "reps": REPS,
-                          "cmaes": CMAES}
+                          "cmaes": CMAES, "power": PoWER, "pibb": PIBB, "cem": CEM, "snes": SNES,
+                          "pgpe": PGPE}
     for method, cls in OPTIMIZERS.items():
-        cfg = SearchConfig(method=method, **SMALL)
+        cfg = SearchConfig(method=method, **{**SMALL, "episodes": 8 if method == "pgpe" else 7})
         opt = make_optimizer(cfg, 10)
         assert type(opt) is cls and opt.mu.shape == (2, 10) and opt.sigma.shape == (2, 10)
         live = np.array([True, False])
         th = opt.ask(live)
-        assert th.shape == (2, 7, 10) and np.all(th[1] == 0) and np.any(th[0] != 0)
-        opt.tell(th, quadratic(th.reshape(-1, 10)).reshape(2, 7), live)
+        n = cfg.episodes
+        assert th.shape == (2, n, 10) and np.all(th[1] == 0) and np.any(th[0] != 0)
+        opt.tell(th, quadratic(th.reshape(-1, 10)).reshape(2, n), live)
         assert np.all(opt.mu[1] == 0) and np.all(np.isfinite(opt.mu[0]))
 
 
@@ -87,7 +94,7 @@ def test_natural_gradient_is_the_vanilla_one_scaled_by_sigma_squared():
     kw = dict(sigma0=10.0, **SMALL)
     a, b = run_many([SearchConfig(alpha=0.4, **kw),
                      SearchConfig(method="natural", alpha=0.004, **kw)], quadratic, 10)
-    np.testing.assert_allclose(a["mu"], b["mu"], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(a.mu, b.mu, rtol=1e-9, atol=1e-9)
 
 
 # run_many outputs recorded with the implementation before the ask/tell split (one class, a
@@ -111,9 +118,9 @@ RECORDED = [
 @pytest.mark.parametrize("kw,final,mu0,best", RECORDED)
 def test_results_unchanged_from_the_recorded_implementation(kw, final, mu0, best):
     (r,) = run_many([SearchConfig(iterations=6, episodes=7, **kw)], quadratic, 10)
-    np.testing.assert_allclose(r["mean_return"][:, -1], final, rtol=1e-12)
-    np.testing.assert_allclose(r["mu"][0, -1, :3], mu0, rtol=1e-12)
-    assert r["best_return"] == pytest.approx(best, rel=1e-12)
+    np.testing.assert_allclose(r.mean_return[:, -1], final, rtol=1e-12)
+    np.testing.assert_allclose(r.mu[0, -1, :3], mu0, rtol=1e-12)
+    assert r.best_return == pytest.approx(best, rel=1e-12)
 
 
 CONFIGS = [SearchConfig(alpha=0.1, baseline="none", trials=3, seed=5, iterations=6, episodes=7),
@@ -135,9 +142,10 @@ def test_a_trial_alone_gives_what_it_gives_in_the_sweep():
         parts = [run_trials([(cfg, [t])], quadratic, 10)[0] for t in reversed(range(cfg.trials))]
         m = merge_trials(cfg, parts)
         for k in KEYS:
-            assert np.array_equal(np.asarray(m[k]), np.asarray(f[k]), equal_nan=True), (cfg, k)
+            assert np.array_equal(np.asarray(getattr(m, k)), np.asarray(getattr(f, k)),
+                                  equal_nan=True), (cfg, k)
     assert np.array_equal(state, np.random.get_state()[1])  # and is left alone
-    assert np.all(full[-1]["diverged_at"] >= 0)
+    assert np.all(full[-1].diverged_at >= 0)
 
 
 def test_merge_needs_every_trial_once():
@@ -156,7 +164,7 @@ def test_best_episode_is_the_first_maximum():
     cfg = SearchConfig(**SMALL)
     (r,) = run_many([cfg], lambda th: np.zeros(len(th)), 10)
     first = make_optimizer(cfg, 10).ask(np.ones(2, bool))[0, 0]
-    assert r["best_return"] == 0.0 and np.array_equal(r["best_theta"], first)
+    assert r.best_return == 0.0 and np.array_equal(r.best_theta, first)
 
 
 @pytest.fixture(scope="module")
@@ -169,9 +177,9 @@ def task():
 def test_policy_gradient_with_baseline_improves(task):
     cfg = SearchConfig(alpha=0.4, baseline="mean", trials=2, iterations=15, episodes=25)
     (res,) = run_many([cfg], task.rewards, 10)
-    m = res["mean_return"]
+    m = res.mean_return
     assert np.all(m[:, -3:].mean(axis=1) > 5 * m[:, 0])  # returns are negative: much better
-    assert np.all(res["diverged_at"] == -1)
+    assert np.all(res.diverged_at == -1)
 
 
 def test_reps_and_slow_sigma_improve(task):
@@ -179,8 +187,8 @@ def test_reps_and_slow_sigma_improve(task):
             SearchConfig(alpha=0.4, learn_sigma=True, alpha_sigma=0.01, sigma_min=1.0, trials=1,
                          iterations=12, episodes=25)]
     for r in run_many(cfgs, task.rewards, 10):
-        assert r["mean_return"][0, -1] > 2 * r["mean_return"][0, 0]  # returns < 0: better
-        assert np.all(r["diverged_at"] == -1)
+        assert r.mean_return[0, -1] > 2 * r.mean_return[0, 0]  # returns < 0: better
+        assert np.all(r.diverged_at == -1)
 
 
 def test_divergence_is_detected_and_others_continue():
@@ -191,25 +199,29 @@ def test_divergence_is_detected_and_others_continue():
             SearchConfig(method="cmaes", trials=1, iterations=5, episodes=5)]
     res = run_many(cfgs, lambda th: np.where(np.arange(len(th)) < 10, evaluate(th),
                                              -np.sum(th**2, axis=1)), 10)
-    assert np.all(res[0]["diverged_at"] >= 0)
-    assert np.all(np.isnan(res[0]["mean_return"][:, -1]))
-    assert np.all(res[1]["diverged_at"] == -1) and np.all(np.isfinite(res[1]["mean_return"]))
+    assert np.all(res[0].diverged_at >= 0)
+    assert np.all(np.isnan(res[0].mean_return[:, -1]))
+    assert np.all(res[1].diverged_at == -1) and np.all(np.isfinite(res[1].mean_return))
 
 
 def test_cmaes_and_reps_improve_on_the_quadratic():
     cfgs = [SearchConfig(method="cmaes", trials=1, iterations=12, episodes=10),
             SearchConfig(method="reps", epsilon=1.0, trials=1, iterations=12, episodes=10)]
     for r in run_many(cfgs, quadratic, 10):
-        assert np.all(np.isfinite(r["mean_return"]))
-        assert r["mean_return"][0, -1] > 0.5 * r["mean_return"][0, 0]
+        assert np.all(np.isfinite(r.mean_return))
+        assert r.mean_return[0, -1] > 0.5 * r.mean_return[0, 0]
 
 
 @pytest.mark.parametrize("kw,word", [
     (dict(method="sgd"), "unknown method"), (dict(baseline="x"), "unknown baseline"),
-    (dict(alpha=0.0), "alpha"), (dict(alpha_sigma=0.0), "alpha_sigma"),
-    (dict(sigma0=-1.0), "sigma0"), (dict(sigma_min=0.0), "sigma_min"),
+    (dict(alpha=0.0), "alpha"), (dict(alpha_sigma=0.0), "alpha-sigma"),
+    (dict(sigma0=-1.0), "sigma0"), (dict(sigma_min=0.0), "sigma-min"),
     (dict(episodes=0), "episodes"), (dict(epsilon=float("nan")), "epsilon"),
-    (dict(method="cmaes", episodes=1), "cmaes"),
+    (dict(method="cmaes", episodes=1), "cmaes"), (dict(method="pgpe", episodes=5), "even"),
+    (dict(shaping="x"), "unknown shaping"), (dict(elite_fraction=1.5), "elite-fraction"),
+    (dict(smoothing=0.0), "smoothing"), (dict(temperature=0.0), "temperature"),
+    (dict(power_best=0), "power-best"), (dict(pgpe_baseline_decay=1.0), "pgpe-baseline-decay"),
+    (dict(alpha=2e6), "alpha"), (dict(trials=1.5), "trials"), (dict(seed=-1), "seed"),
 ])
 def test_bad_configs_are_refused(kw, word):
     with pytest.raises(InputError, match=word):

@@ -109,8 +109,8 @@ def _bench_options(p) -> None:
 
 
 def _commands():
-    from thrower.experiments import SweepConfig
     from thrower.exploration import ExploreConfig
+    from thrower.protocol import SweepConfig
     from thrower.search import SearchConfig
     from thrower.tune import TuneConfig
 
@@ -121,7 +121,8 @@ def _commands():
                   [_config_options(SearchConfig), _run_options]),
         "homework": ("5.3b-e and the method comparison: curves, summary, figures",
                      [_config_options(SweepConfig), _homework_options, _run_options]),
-        "compare": ("the method comparison only (PG, natural, REPS, CMA-ES)",
+        "compare": ("the method comparison only: the episodic policy-search family (PG, natural, "
+                     "REPS, CMA-ES, PoWER, PI-BB, CEM, SNES, PGPE) at the homework's budget",
                     [_config_options(SweepConfig), _run_options]),
         "explore": ("5.4a: parameter-space vs action-space exploration",
                     [_config_options(ExploreConfig), _run_options]),
@@ -211,9 +212,10 @@ def _cmd_train(a) -> int:
     cfg, task = from_args(SearchConfig, a), _task_config(a)
     with run_folder(a.out, configs={"search": cfg, "task": task}, command=a.command_line) as tmp:
         s = experiments.train(tmp, cfg, task, ray=a.ray, progress=_progress(a))
-    print(f"{cfg.name}: final mean return {_g(s['final_mean_return'])}, best "
-          f"{_g(s['best_return'])}, diverged {s['diverged_trials']}/{cfg.trials}, "
-          f"{s['seconds']:.1f} s -> {a.out}")
+    mp, ex = s["mean_policy"], s["exploratory"]
+    print(f"{cfg.name}: final mean policy {_g(mp['return'])}{_ci(mp['ci95'])} (reference "
+          f"physics), exploratory average {_g(ex['return'])}{_ci(ex['ci95'])}, diverged "
+          f"{s['diverged_trials']}/{cfg.trials}, {s['seconds']:.1f} s -> {a.out}")
     if s["diverged_trials"] == cfg.trials:
         print(f"{PROG} train: warning: every trial diverged; the run folder records how, and "
               "holds no best throw (try a smaller --alpha or --sigma0)", file=sys.stderr)
@@ -221,12 +223,17 @@ def _cmd_train(a) -> int:
     return 0
 
 
+def _ci(ci) -> str:
+    return f" [{ci[0]:.4g}, {ci[1]:.4g}]" if ci else ""
+
+
 def _print_sweep(doc: dict, out: Path) -> None:
+    print("  final mean policy (theta = mu, reference physics; 95% CI over trials) | "
+          "exploratory average of the last iteration")
     for key, s in doc["configurations"].items():
-        ci = s["final_ci95"]
-        print(f"  {key:<32} final {_g(s['final_mean_return'], '11.4g')}"
-              + (f"  95% CI [{ci[0]:.4g}, {ci[1]:.4g}]" if ci else "")
-              + f"  diverged {s['diverged_trials']}  best {_g(s['best_return'])}")
+        mp, ex = s["mean_policy"], s["exploratory"]
+        print(f"  {key:<30} {_g(mp['return'], '10.4g')}{_ci(mp['ci95']):<22} | "
+              f"{_g(ex['return'], '10.4g')}{_ci(ex['ci95']):<22} diverged {s['diverged_trials']}")
     t = doc["timing_s"]
     for part in ("homework", "compare"):
         if f"{part}_sweep" in t:
@@ -238,8 +245,9 @@ def _print_sweep(doc: dict, out: Path) -> None:
 
 def _sweep(a, parts: Sequence[str]) -> int:
     from thrower import experiments
+    from thrower.protocol import SweepConfig
 
-    sweep, task = from_args(experiments.SweepConfig, a), _task_config(a)
+    sweep, task = from_args(SweepConfig, a), _task_config(a)
     failure = None
     with run_folder(a.out, configs={"sweep": sweep, "task": task,
                                     "parts": {"parts": list(parts)}}, command=a.command_line) as tmp:
