@@ -85,6 +85,12 @@ def _homework_options(p) -> None:
                    help="also run the method comparison (default: on)")
 
 
+def _tune_options(p) -> None:
+    p.add_argument("--verbose", action="store_true",
+                   help="show Ray Tune's own progress and logs (default: they go to tune.log in "
+                        "the run folder)")
+
+
 def _render_options(p) -> None:
     hcli.add_video_args(p, 2, "render every STRIDE-th 100 Hz sample; the video plays in real time")
     p.add_argument("--iterations", type=_ints, default=None, metavar="I1,I2,...",
@@ -126,9 +132,10 @@ def _commands():
                     [_config_options(SweepConfig), _run_options]),
         "explore": ("5.4a: parameter-space vs action-space exploration",
                     [_config_options(ExploreConfig), _run_options]),
-        "tune": ("Ray Tune over alpha, alpha_sigma, sigma0, episodes (CMA-ES: sigma0, "
-                 "population) at a budget of episodes per trial (always on Ray)",
-                 [_config_options(TuneConfig), _run_options]),
+        "tune": ("Ray Tune over the settings of any method of the family (step sizes, "
+                 "temperatures, sigma0, episodes) at a budget of episodes per trial, scored by "
+                 "the final mean policy (always on Ray)",
+                 [_config_options(TuneConfig), _tune_options, _run_options]),
         "render": ("offscreen video of a throw (MP4 H.264 or GIF)",
                    [_theta_options, _render_options]),
         "view": ("play a throw in MuJoCo's interactive viewer (needs a display)",
@@ -287,18 +294,18 @@ def _cmd_explore(a) -> int:
 def _cmd_tune(a) -> int:
     from thrower import tune
 
-    cfg, task = from_args(tune.TuneConfig, a), _task_config(a)
+    cfg, task = from_args(tune.TuneConfig, a), _task_config(a)  # checked before Ray starts
     ray = None if a.ray is cluster.NO_RAY else a.ray
     with run_folder(a.out, configs={"tune": cfg, "task": task}, command=a.command_line) as tmp:
-        res = tune.run(cfg, task, ray=ray, progress=_progress(a))
+        res = tune.run(cfg, task, ray=ray, progress=_progress(a), log=tmp / "tune.log",
+                       verbose=a.verbose)
         tune.write(tmp, res)
     print(tune.table(res), end="")
     b = res["best"]
     print(f"best: {b['method']} sigma0 {b['sigma0']:.3g}, {b['episodes']} episodes/iteration"
-          + (f", alpha {b['alpha']:.3g}, alpha_sigma {b['alpha_sigma']:.3g}"
-             if b["method"] == "pg" else "")
-          + f": final mean return {_g(b['final_mean_return'])}; {res['total_episodes']} "
-          f"episodes in all; results in {a.out}")
+          + (f", {tune.settings_text(b['settings'])}" if b["settings"] else "")
+          + f": final mean policy {_g(b['mean_policy_return'])} (reference physics); "
+          f"{res['total_episodes']} episodes in all; results in {a.out}")
     return 0
 
 
