@@ -18,7 +18,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from robokit.atomic import write_json
+from robokit.atomic import atomic_open, write_json
 from robokit.errors import InputError
 from thrower import protocol
 from thrower.protocol import COMPARE_FIGURE, FIGURES, SweepConfig
@@ -35,6 +35,7 @@ from thrower.summary import (  # noqa: F401  (the public names of the experiment
     load_curves,
     load_theta,
     mean_policy_returns,
+    methods_table,
     plot_curves,
     reference_task,
     save_curves,
@@ -252,6 +253,8 @@ def homework(out: Path, task: ThrowTask | ThrowConfig | None = None,
                                  "are complete"}
     write_json(out / "summary.json", doc)
     _write_best(out, doc["best"])
+    with atomic_open(out / "methods.md", "w", encoding="utf-8") as fh:
+        fh.write(methods_table(summary))
     if failure is not None:
         failure.results = results
         failure.doc = doc

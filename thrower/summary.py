@@ -152,6 +152,39 @@ def summarize(results: Mapping[str, SearchResult],
     return out
 
 
+def _g(x, spec: str = ".4g") -> str:
+    return "—" if x is None else format(x, spec)
+
+
+def _with_ci(d: dict) -> str:
+    ci = d.get("ci95")
+    return _g(d.get("return")) + (f" [{_g(ci[0])}, {_g(ci[1])}]" if ci else "")
+
+
+def methods_table(configurations: dict, keys: Sequence[str] | None = None) -> str:
+    """The comparison as a Markdown table, ranked by the final mean policy's return: mean
+    policy at the reference physics with its 95 % interval, the exploratory average beside it,
+    whether the configuration adapts its exploration, its step size, divergences."""
+    from thrower.search import STEP_SIZE
+
+    keys = [k for k in (keys or configurations) if k in configurations]
+    score = {k: (configurations[k].get("mean_policy") or {}).get("return") for k in keys}
+    keys.sort(key=lambda k: -score[k] if score[k] is not None else float("inf"))
+    lines = ["| rank | configuration | final mean policy, reference physics [95% CI] | "
+             "exploratory average, last iteration [95% CI] | adapts exploration | step size | "
+             "final sigma (mean) | diverged |", "|" + " --- |" * 8]
+    for i, k in enumerate(keys, 1):
+        s = configurations[k]
+        cfg = s["config"]
+        step = STEP_SIZE.get(cfg["method"])
+        lines.append(f"| {i} | {s['name']} | {_with_ci(s.get('mean_policy') or {})} | "
+                     f"{_with_ci(s['exploratory'])} | {'yes' if s['adapts_exploration'] else 'no'}"
+                     f" | {f'{step} {cfg[step]:g}' if step else 'none'} | "
+                     f"{_g(s.get('final_sigma'), '.3g')} | {s['diverged_trials']} of "
+                     f"{cfg['trials']} |")
+    return "\n".join(lines) + "\n"
+
+
 def best_of(summary: dict) -> dict:
     """The best episode over the configurations of a summary (null if none was finite): what
     ``--from`` replays, not a headline."""
