@@ -149,7 +149,11 @@ def test_homework_writes_only_what_its_parts_make(tmp_path, task):
         assert ex["ci95"][0] <= ex["return"] <= ex["ci95"][1]
         assert ex["return"] == s["final_mean_return"]
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
-        ["best_theta.json", "curves.npz", "summary.json", *doc["figures"]])
+        ["best_theta.json", "curves.npz", "methods.md", "summary.json", *doc["figures"]])
+    md = (tmp_path / "methods.md").read_text()  # ranked by the mean policy, best first
+    ranked = sorted(doc["configurations"].values(), key=lambda s: -s["mean_policy"]["return"])
+    assert md.splitlines()[2].startswith(f"| 1 | {ranked[0]['name']} |")
+    assert md.count("\n| ") == len(ranked) + 1
     assert doc["best"]["return"] == max(s["best_return"] for s in doc["configurations"].values())
     with pytest.raises(InputError, match="parts"):
         experiments.homework(tmp_path, task, SMALL, parts=("b",))
