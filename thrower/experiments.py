@@ -162,10 +162,10 @@ def _figures(results: Mapping[str, SearchResult], out: Path) -> list[str]:
     names = []
     for name, (keys, title) in FIGURES.items():
         have = [k for k in keys if k in results]
-        if have:
+        if have and (name != "f_natural_gradient.png" or "natural_learned_sigma" in results):
             plot_curves(results, have, out / name, title)
             names.append(name)
-    if any(k in results for k in protocol.COMPARE):
+    if any(k in results for k in protocol.COMPARE if k not in protocol.HOMEWORK):
         keys = [k for k in protocol.COMPARE_CURVES if k in results]
         plot_curves(results, keys, out / COMPARE_FIGURE,
                     "the episodic policy-search family at 2,500 episodes per trial"
