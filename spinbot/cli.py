@@ -19,6 +19,8 @@ from robokit.config import add_options, from_args, option
 from robokit.errors import InputError
 
 PROG = "spinbot"
+#: done, but IV stopped at its iteration cap before its tolerance (docs/errors.md)
+EXIT_NOT_CONVERGED = 3
 
 
 @dataclass(frozen=True)
@@ -70,10 +72,9 @@ def _add_progress(p: argparse.ArgumentParser) -> None:
 
 
 def _add_ray(p: argparse.ArgumentParser, what: str) -> None:
-    p.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
-                   help=f"{what} on Ray, one shard per task: no value starts a local Ray on "
-                        "this machine's CPUs; 'auto' or an address joins a running cluster "
-                        "(RAY_ADDRESS is honoured) (default: here, without Ray)")
+    from robokit import cluster
+
+    cluster.add_option(p, f"{what}, one shard per task")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -91,7 +92,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--out", required=True, type=Path,
                    help="output: a file, format from the extension (.txt homework layout, .npz, "
                         ".csv), or with --shards / --shard-samples / --resume a folder of "
-                        "Parquet shards and manifest.json")
+                        "Parquet shards that any Parquet reader opens (provenance and checksums "
+                        "in DIR/__spinbot__/manifest.json)")
     add_options(g, GenerateConfig)
     add_options(g.add_argument_group("model (MjSpec overrides)"), ModelOverrides)
     shards = g.add_argument_group("sharded datasets")
@@ -152,7 +154,7 @@ def _generate(a) -> int:
     gen = from_args(GenerateConfig, a, overrides=from_args(ModelOverrides, a))
     shard_cfg = from_args(ShardConfig, a)
     progress = hcli.progress_enabled(a.progress)
-    if shard_cfg.sharded or a.ray is not None:
+    if shard_cfg.sharded or a.ray.ray:
         return _generate_shards(a, gen, shard_cfg, progress)
     from robokit.atomic import check_writable
     from spinbot.dataset import check_format, write_chunks
@@ -172,9 +174,9 @@ def _generate_shards(a, gen, shard_cfg, progress: bool) -> int:
 
     if a.out.suffix.lower() in (".txt", ".npz", ".csv", ".parquet"):
         raise InputError(f"{a.out}: a sharded dataset is a folder; give --out DIR/")
-    with _ray_mapper(a.ray, "generate") as mapper:
-        man = shards.generate_shards(a.out, gen, shard_cfg, mapper=mapper, progress=progress,
-                                     threads=1 if mapper is not None else None)
+    with a.ray.session():
+        man = shards.generate_shards(a.out, gen, shard_cfg, mapper=_mapper(a.ray, "generate"),
+                                     progress=progress, threads=1 if a.ray.ray else None)
     made = len(man["made_now"])
     kept = len(man["shards"]) - made
     print(f"wrote {man['rows']} samples ({gen.trajectories} x {gen.samples}) as "
@@ -183,36 +185,20 @@ def _generate_shards(a, gen, shard_cfg, progress: bool) -> int:
     return 0
 
 
-def _task_name(task: dict) -> str:
-    """A shard task by its file, in Ray's failure messages."""
-    if "entry" in task:
-        return task["entry"]["file"]
-    return Path(task.get("path", "?")).name
+def _task_name(task) -> str:
+    """A shard task (a ShardTask, or a dict naming a path) by its file, in Ray's failure
+    messages."""
+    name = getattr(task, "file", None) or getattr(task, "path", None)
+    if name is None and isinstance(task, dict):
+        name = task.get("path")
+    return Path(name or "?").name
 
 
-class _ray_mapper:
-    """``map(fn, items)`` on Ray through robokit.cluster, or None (run here)."""
-
-    def __init__(self, address: str | None, what: str):
-        self.address, self.what, self._ctx = address, what, None
-
-    def __enter__(self):
-        if self.address is None:
-            return None
-        try:
-            from robokit import cluster
-        except ImportError:
-            raise InputError("--ray needs robokit.cluster (and Ray): pip install "
-                             "hw5-robot-learning[cluster]") from None
-        self._ctx = cluster.session(None if self.address == "local" else self.address)
-        self._ctx.__enter__()
-        return lambda fn, items: cluster.map_ordered(
-            fn, items, num_cpus=1, desc=f"{self.what} (ray)", name=_task_name)
-
-    def __exit__(self, *exc):
-        if self._ctx is not None:
-            return self._ctx.__exit__(*exc)
-        return False
+def _mapper(backend, what: str):
+    """The shards' ``map(fn, items)`` on Ray, or None (one after the other, here)."""
+    if not backend.ray:
+        return None
+    return backend.mapper(num_cpus=1, desc=f"{what} (ray)", name=_task_name)
 
 
 # ---------------------------------------------------------------- identify
@@ -239,11 +225,11 @@ def _identify(a) -> int:
     if sharded and a.plot is not None:
         raise InputError("--plot draws a dataset file; for a sharded dataset, identify "
                          "without --plot")
-    if not sharded and a.ray is not None:
+    if not sharded and a.ray.ray:
         raise InputError("--ray reads sharded datasets (a folder); this is a file")
     # the inputs first (cheap), then the output location, then the work
     if sharded:
-        shards.read_manifest(path)
+        shards.verify(path)  # rows, checksums, schema, seeds: damage is refused before fitting
     else:
         ds = dataset.read(path)
         test = dataset.read(a.test) if a.test is not None else None
@@ -253,8 +239,8 @@ def _identify(a) -> int:
         check_run_location(a.plot)
         check_writable(a.plot, folder=True)  # the run is built beside it
     if sharded:
-        with _ray_mapper(a.ray, "identify") as mapper:
-            f, result = _identify_shards(path, cfg, a.test, mapper)
+        with a.ray.session():
+            f, result = _identify_shards(path, cfg, a.test, _mapper(a.ray, "identify"))
     else:
         f, result = identify.identify(ds, cfg, test=test, test_label=a.test)
     result["path"] = str(path)
@@ -264,15 +250,19 @@ def _identify(a) -> int:
         print(dumps(result))
     else:
         _print_fit(result)
+    if result.get("info", {}).get("converged") is False:
+        print(f"{PROG}: warning: IV did not converge in {cfg.iv_iterations} iterations "
+              "(status 3)", file=sys.stderr)
+        return EXIT_NOT_CONVERGED
     return 0
 
 
 def _identify_shards(path: Path, cfg, test, mapper):
     import dataclasses
 
-    from spinbot import shards
+    from spinbot.identification.streaming import fit_shards
 
-    whole, _, test_rmse, test_files = shards.fit_shards(path, cfg, test=test, mapper=mapper)
+    whole, _, test_rmse, test_files = fit_shards(path, cfg, test=test, mapper=mapper)
     if test_rmse is not None:
         whole = dataclasses.replace(whole, test_rmse=test_rmse)
     result = whole.to_dict()
@@ -306,6 +296,11 @@ def _print_fit(r: dict) -> None:
     print(f"  m1 = {r['m1']:.6g} kg, m2 = {r['m2']:.6g} kg, g = {_num(r['g'], '.6g')} +- "
           f"{_num(r['g_stderr'], '.2g')} m/s^2")
     print("  RMSE per joint [N, N m, N]: " + ", ".join(f"{x:.4g}" for x in r["rmse"]))
+    if r.get("noise_std") is not None:
+        se = r["se"] + (f", {r['hac_lags']} lags" if r.get("hac_lags") is not None else "")
+        print("  residual std per joint [N, N m, N]: "
+              + ", ".join(f"{x:.4g}" for x in r["noise_std"])
+              + f" (weights {r['weights']}, standard errors {se})")
     if "test_rmse" in r:
         print(f"  held-out RMSE ({r['test']}): "
               + ", ".join(_num(x, ".4g") for x in r["test_rmse"]))
@@ -319,8 +314,9 @@ def _print_fit(r: dict) -> None:
         print(f"  verdict: {v}")
     for s in r.get("term_support", []):
         mark = "supported" if s["supported"] else "not supported"
-        print(f"  term {s['term']:<8} max|t| {s['max_abs_t']:8.3g}  held-out RMSE "
-              + ", ".join(f"{x:.3g}" for x in s["test_rmse"]) + f"  -> {mark}")
+        print(f"  term {s['term']:<8} Wald {_num(s['wald'], '9.3g')} (p {s['p_value']:.2g})  "
+              "held-out RMSE " + (", ".join(f"{x:.3g}" for x in s["test_rmse"]) or "-")
+              + f"  -> {mark}")
     if "figures" in r:
         print("  figures: " + ", ".join(r["figures"]))
 
@@ -383,6 +379,9 @@ def _compare(a) -> int:
         return 0
     print(f"LS vs IV: {cfg.seeds} datasets per noise level, {cfg.trajectories} x {cfg.samples} "
           f"samples, qd and qdd by Savitzky-Golay ({cfg.savgol_window}, {cfg.savgol_order})")
+    if any(cfg.unmodelled_damping) or any(cfg.unmodelled_friction):
+        print(f"  the simulated robot has damping {list(cfg.unmodelled_damping)}, Coulomb "
+              f"friction {list(cfg.unmodelled_friction)}; the identified model is rigid")
     print("  |error| in standard errors (mean over seeds; max) and mean |relative error|")
     print(f"  {'noise':>8} {'method':>6} {'m1':>14} {'m2':>14} {'g':>14}   rel. error m1, m2, g")
     for s in r["summary"]:
@@ -391,7 +390,8 @@ def _compare(a) -> int:
             zs = " ".join(f"{m:6.3g} ({x:5.3g})" for m, x in zip(e["mean_abs_z"], e["max_abs_z"],
                                                                 strict=True))
             rel = ", ".join(f"{100 * v:.2g}%" for v in e["mean_abs_rel_error"])
-            print(f"  {s['noise']:>8.0e} {name:>6} {zs}   {rel}")
+            cov = ", ".join(f"{100 * v:.0f}%" for v in e["coverage_95"])
+            print(f"  {s['noise']:>8.0e} {name:>6} {zs}   {rel}   95% intervals cover {cov}")
     return 0
 
 

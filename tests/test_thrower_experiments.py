@@ -90,19 +90,17 @@ def test_the_headline_is_the_final_mean_policy_at_the_reference_physics(task):
     res = experiments.run_configs({"c": cfg}, task)
     mp = experiments.mean_policy_returns(res)["c"]
     ref = experiments.reference_task()
-    assert ref.params.substeps == experiments.REFERENCE_SUBSTEPS and ref.model.opt.integrator == 1
+    assert ref.config.physics == "reference" and ref.model.opt.integrator == 1  # RK4
     assert np.array_equal(mp, ref.rewards(res["c"].mu[:, -1]))
     s = experiments.summarize(res, {"c": mp})["c"]
     assert s["mean_policy"]["return"] == pytest.approx(float(np.mean(mp)))
     assert s["mean_policy"]["per_trial"] == mp.tolist()
-    # the reference is converged: RK4 at 32 substeps gives the same throws to 1e-6 m and 1e-8
+    # the reference is converged: RK4 at twice its substeps gives the same throws
     import dataclasses
 
-    import mujoco
-
-    t32 = ThrowTask(dataclasses.replace(ThrowConfig(), physics="fast", substeps=32))
-    t32.model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
-    a, b = ref.rollout(res["c"].mu[:, -1]), t32.rollout(res["c"].mu[:, -1])
+    fine = ThrowTask(dataclasses.replace(ThrowConfig(), physics="reference",
+                                         substeps=2 * ref.params.substeps))
+    a, b = ref.rollout(res["c"].mu[:, -1]), fine.rollout(res["c"].mu[:, -1])
     assert np.max(np.abs(a.ball_final - b.ball_final)) < 1e-6
     np.testing.assert_allclose(a.reward, b.reward, rtol=1e-8)
 

@@ -20,12 +20,12 @@ import numpy as np
 from robokit import cli as hcli
 from robokit import cluster
 from robokit.atomic import dumps, to_jsonable
-from robokit.config import add_options, from_args
-from robokit.errors import InputError
+from robokit.config import add_options, bounded, from_args
+from robokit.errors import ClusterError, InputError, NotConverged
 from robokit.runfolder import run_folder
 
 PROG = "thrower"
-EXIT_NOT_CONVERGED = 3  # done, but every trial diverged (docs/errors.md)
+EXIT_NOT_CONVERGED = NotConverged.exit_status  # 3: done, but every trial diverged (docs/errors.md)
 
 
 def _ints(text: str) -> list[int]:
@@ -35,14 +35,9 @@ def _ints(text: str) -> list[int]:
         raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
-    return v
+def _count(flag: str):
+    """An option's integer >= 1, by robokit.config's bounds."""
+    return bounded(int, flag, integer=True, low=1)
 
 
 # ---------------------------------------------------------------------------- option groups
@@ -107,11 +102,15 @@ def _view_options(p) -> None:
 
 
 def _bench_options(p) -> None:
-    p.add_argument("--batch", type=_positive_int, default=250, help="rollouts per call (default: 250)")
-    p.add_argument("--repeats", type=_positive_int, default=3,
+    p.add_argument("--batch", type=_count("--batch"), default=250,
+                   help="rollouts per call (default: 250)")
+    p.add_argument("--repeats", type=_count("--repeats"), default=3,
                    help="timed repeats; the best is reported (default: 3)")
     _json_option(p)
     p.add_argument("--render", action="store_true", help="also measure rendered frames/s at 640x480")
+    p.add_argument("--warp", action="store_true",
+                   help="also measure the MuJoCo Warp backend (the [gpu] extra; on --warp-device, "
+                        "default the first CUDA device): throws/s, compile time apart")
 
 
 def _commands():
@@ -178,6 +177,24 @@ def _theta(a, task) -> tuple[np.ndarray, str]:
     return np.zeros(task.n_weights), "theta = 0"
 
 
+UNSTABLE = ("the simulation of this throw is unstable (MuJoCo's warnings or a runaway state): "
+            "it has no reward; use smaller DMP weights")
+
+
+def _stable(task, thetas) -> object:
+    """The rollout of these throws (B, n_weights); an unstable one is refused (status 2)."""
+    r = task.rollout(np.asarray(thetas, dtype=float).reshape(-1, task.n_weights))
+    if r.unstable.any():
+        raise InputError(UNSTABLE)
+    return r
+
+
+def _ray(a) -> str | None | bool:
+    """``--ray`` as the thrower library takes it until it takes a Backend (False: here; None:
+    a local Ray or RAY_ADDRESS; a string: that address)."""
+    return a.ray.address if a.ray.ray else False
+
+
 def _progress(a) -> bool:
     return hcli.progress_enabled(a.progress)
 
@@ -192,10 +209,7 @@ def _cmd_rollout(a) -> int:
 
     task = ThrowTask(_task_config(a))
     theta, _ = _theta(a, task)
-    r = task.rollout(theta[None])
-    if r.unstable[0]:
-        raise InputError("the simulation of this throw is unstable (MuJoCo's warnings or a "
-                         "runaway state): it has no reward; use smaller DMP weights")
+    r = _stable(task, theta[None])
     res = {"theta": theta.tolist(), "reward": float(r.reward[0]),
            "distance_to_target": float(r.distance[0]), "ball_final": r.ball_final[0].tolist(),
            "ball_at_release": r.ball_pos[0, task.config.release_step].tolist(),
@@ -218,7 +232,7 @@ def _cmd_train(a) -> int:
 
     cfg, task = from_args(SearchConfig, a), _task_config(a)
     with run_folder(a.out, configs={"search": cfg, "task": task}, command=a.command_line) as tmp:
-        s = experiments.train(tmp, cfg, task, ray=a.ray, progress=_progress(a))
+        s = experiments.train(tmp, cfg, task, ray=_ray(a), progress=_progress(a))
     mp, ex = s["mean_policy"], s["exploratory"]
     print(f"{cfg.name}: final mean policy {_g(mp['return'])}{_ci(mp['ci95'])} (reference "
           f"physics), exploratory average {_g(ex['return'])}{_ci(ex['ci95'])}, diverged "
@@ -259,14 +273,14 @@ def _sweep(a, parts: Sequence[str]) -> int:
     with run_folder(a.out, configs={"sweep": sweep, "task": task,
                                     "parts": {"parts": list(parts)}}, command=a.command_line) as tmp:
         try:
-            doc = experiments.homework(tmp, task, sweep, parts=parts, ray=a.ray,
+            doc = experiments.homework(tmp, task, sweep, parts=parts, ray=_ray(a),
                                        progress=_progress(a))
         except experiments.SweepFailed as exc:  # the finished configurations are in the folder
             failure, doc = exc, exc.doc
     _print_sweep(doc, a.out)
-    if failure is not None:
-        raise InputError(f"{failure} (the configurations that finished are in {a.out}; "
-                         "summary.json lists the failed trials)")
+    if failure is not None:  # Ray trials failed: exit status 4
+        raise ClusterError(f"{failure} (the configurations that finished are in {a.out}; "
+                           "summary.json lists the failed trials)")
     return 0
 
 
@@ -283,7 +297,7 @@ def _cmd_explore(a) -> int:
 
     cfg, task = from_args(exploration.ExploreConfig, a), _task_config(a)
     with run_folder(a.out, configs={"explore": cfg, "task": task}, command=a.command_line) as tmp:
-        res = exploration.compare(task, cfg, ray=a.ray, progress=_progress(a))
+        res = exploration.compare(task, cfg, ray=_ray(a), progress=_progress(a))
         exploration.write(tmp, res)
     for name, c in res["curves"].items():
         print(f"  {name:<9} space: mean return {c[:, 0].mean():.4g} -> {c[:, -1].mean():.4g}")
@@ -295,7 +309,7 @@ def _cmd_tune(a) -> int:
     from thrower import tune
 
     cfg, task = from_args(tune.TuneConfig, a), _task_config(a)  # checked before Ray starts
-    ray = None if a.ray is cluster.NO_RAY else a.ray
+    ray = a.ray.address if a.ray.ray else None  # tune always runs on Ray
     with run_folder(a.out, configs={"tune": cfg, "task": task}, command=a.command_line) as tmp:
         res = tune.run(cfg, task, ray=ray, progress=_progress(a), log=tmp / "tune.log",
                        verbose=a.verbose)
@@ -312,22 +326,22 @@ def _cmd_tune(a) -> int:
 def _cmd_render(a) -> int:
     from robokit import video
     from thrower.experiments import iteration_thetas
-    from thrower.render import render_grid, render_throws
+    from thrower.render import check_stride, render_grid, render_throws
     from thrower.task import ThrowTask
 
-    if a.stride < 1:
-        raise InputError("--stride must be >= 1")
     if a.grid and a.iterations is None:
         raise InputError("--grid needs --iterations")
     if a.iterations is not None and (a.from_path is None or not a.from_path.is_dir()):
         raise InputError("--iterations needs --from a run folder")
     task = ThrowTask(_task_config(a))
+    check_stride(task, a.stride)
     video.check_path(a.out)
     video.check_size(a.width, a.height, task.model)
     thetas, labels = iteration_thetas(a.from_path, a.iterations) if a.iterations else ([], [])
     theta, label = _theta(a, task)
     thetas.append(theta)
     labels.append(label)
+    _stable(task, np.stack(thetas))  # before any frame: an unstable throw has no video
     render = render_grid if a.grid else render_throws
     info = render(a.out, task, thetas, labels, width=a.width, height=a.height, stride=a.stride,
                   text=not a.no_text)
@@ -344,7 +358,7 @@ def _cmd_view(a) -> int:
     theta, label = _theta(a, task)
     if not viewer.has_display():  # before simulating: one line that says what to use
         raise InputError(viewer.no_display_message(PROG))
-    r = task.rollout(theta[None])
+    r = _stable(task, theta[None])
     viewer.play(task.model, r.state_qpos[0], task.dmp.dt, loop=a.loop,
                 title=f"thrower: {label or 'the given theta'}, reward {r.reward[0]:.6g}",
                 prog=PROG)
@@ -355,7 +369,8 @@ def _cmd_bench(a) -> int:
     from thrower import bench
     from thrower.task import ThrowTask
 
-    r = bench.run(ThrowTask(_task_config(a)), batch=a.batch, repeats=a.repeats, render=a.render)
+    task = ThrowTask(_task_config(a))
+    r = bench.run(task, batch=a.batch, repeats=a.repeats, render=a.render, warp=a.warp)
     if a.json:
         print(dumps(to_jsonable(r)))
         return 0
@@ -365,6 +380,12 @@ def _cmd_bench(a) -> int:
     print(f"  bare Batch.rollout   {r['bare_per_s']:10.0f} rollouts/s  (ratio {r['ratio_bare']:.2f})")
     print(f"  Python step loop     {r['loop_per_s']:10.1f} rollouts/s  (rewards() is "
           f"{r['ratio_loop']:.0f}x faster)")
+    if "warp" in r:
+        w = r["warp"]
+        print(f"  rewards() on Warp    {w['rewards_per_s']:10.0f} rollouts/s  ({w['device']}, float32; "
+              f"first call {w['first_call_s']:.1f} s: kernels and graph capture; largest "
+              f"difference from {task.config.backend}: landing {w['landing_diff_mm']:.3g} mm, "
+              f"reward {w['reward_diff_rel']:.2g} relative)")
     if "render_fps" in r:
         print(f"  offscreen rendering  {r['render_fps']:10.1f} frames/s at 640x480 "
               f"(MUJOCO_GL={r['gl']})")

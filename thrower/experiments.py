@@ -233,8 +233,9 @@ def homework(out: Path, task: ThrowTask | ThrowConfig | None = None,
                  "gravity_compensation": task.params.gravity_compensation,
                  "kp": task.params.kp, "kd": task.params.kd, "measure": task.config.measure},
         "reference_physics": {"integrator": "RK4", "substeps": REFERENCE_SUBSTEPS,
-                              "note": "mean_policy returns are evaluated here (one simulation, "
-                                      "RK4 at 64 substeps per 0.01 s control step)"},
+                              "note": "mean_policy returns are evaluated here (the task's "
+                                      "physics='reference': one simulation, RK4 at this many "
+                                      "substeps per 0.01 s control step)"},
         "backend": "local" if ray is LOCAL else "ray",
         "timing_s": timing,
         "note": "headline per configuration: mean_policy (the final mean policy theta = mu, no "

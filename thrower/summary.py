@@ -22,29 +22,23 @@ from scipy import stats
 from robokit.atomic import atomic_path, os_reason
 from robokit.errors import InputError
 from robokit.plotting import save, subplots
+from thrower.physics import REFERENCE_SUBSTEPS as _REFERENCE_SUBSTEPS
 from thrower.search import SearchResult, adapts_sigma
 from thrower.task import ThrowConfig, ThrowTask
 
-#: the reference physics of the mean-policy headline: MuJoCo's RK4 at this many substeps per
-#: 0.01 s control step, one simulation (RK4 at 32 and 64 substeps agree to 3e-6 mm in the
-#: landing point and 1e-7 in the reward: models/thrower/README.md)
-REFERENCE_SUBSTEPS = 64
+#: the reference physics of the mean-policy headline: the task's ``physics='reference'``, MuJoCo's
+#: RK4 at 32 substeps per 0.01 s control step in one simulation (RK4 at 32 and 64 substeps agree
+#: to 2e-7 mm in the landing point and 1e-10 in the reward, tested)
+REFERENCE_SUBSTEPS = _REFERENCE_SUBSTEPS
 REFERENCE_PHYSICS = "reference"
 
 
 def reference_task(task_config: ThrowConfig | None = None) -> ThrowTask:
-    """The task at the reference physics, with the task settings of ``task_config``.
-
-    Until thrower/task.py offers a converged reference physics itself, this builds one here:
-    the config's task with one simulation (``physics='fast'``) at 64 substeps, switched to
-    MuJoCo's RK4 integrator before its first rollout. It is the only place that does."""
-    import mujoco
-
-    tc = dataclasses.replace(task_config or ThrowConfig(), physics="fast",
-                             substeps=REFERENCE_SUBSTEPS)
-    task = ThrowTask(tc)
-    task.model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
-    return task
+    """The task at the reference physics (``physics='reference'``), with the other task
+    settings of ``task_config``. The one place the headline's physics is chosen."""
+    tc = dataclasses.replace(task_config or ThrowConfig(), physics=REFERENCE_PHYSICS,
+                             substeps=None)
+    return ThrowTask(tc)
 
 
 def evaluate_reference(thetas: np.ndarray, task_config: ThrowConfig | None = None) -> np.ndarray:
