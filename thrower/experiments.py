@@ -81,19 +81,26 @@ def _ray_trial(unit: tuple[SearchConfig, int, ThrowConfig]):
     return run_trials([(cfg, [t])], task.rewards, task.n_weights)[0]
 
 
-def _map_trials(units: list[tuple[SearchConfig, int, ThrowConfig]], ray: str | None | bool,
-                progress: bool) -> tuple[list, Exception | None]:
-    """The one place that maps trials onto Ray: (results in order, None where a trial failed;
-    the failure). ``ray`` is never :data:`LOCAL` here."""
+def _local(ray) -> bool:
+    """Whether ``ray`` (False, None, True, an address or a :class:`robokit.cluster.Backend`)
+    means "run here"."""
     from robokit import cluster
 
-    with cluster.session(None if ray is True else ray):
-        try:
-            return cluster.map_ordered(
-                _ray_trial, units, num_cpus=1, desc="trials", progress=progress,
-                name=lambda u: f"configuration {u[0].name!r} trial {u[1]}"), None
-        except cluster.TaskFailed as exc:
-            return exc.results, exc
+    return ray is LOCAL or (isinstance(ray, cluster.Backend) and not ray.ray)
+
+
+def _map_trials(units: list[tuple[SearchConfig, int, ThrowConfig]], ray, progress: bool
+                ) -> tuple[list, Exception | None]:
+    """The one place that maps trials onto Ray, through :class:`robokit.cluster.Backend`:
+    (results in order, None where a trial failed; the failure)."""
+    from robokit import cluster
+
+    try:
+        return cluster.Backend.of(ray).map(
+            _ray_trial, units, num_cpus=1, desc="trials", progress=progress,
+            name=lambda u: f"configuration {u[0].name!r} trial {u[1]}"), None
+    except cluster.TaskFailed as exc:
+        return exc.results, exc
 
 
 def run_configs(configs: Mapping[str, SearchConfig], task: ThrowTask | ThrowConfig | None = None,
@@ -103,7 +110,7 @@ def run_configs(configs: Mapping[str, SearchConfig], task: ThrowTask | ThrowConf
 
     ``ray``: :data:`LOCAL` runs here; ``None`` uses a local Ray (or the running session, or
     ``RAY_ADDRESS``); a string joins that cluster. Results are the same bit for bit."""
-    if ray is LOCAL:
+    if _local(ray):
         task = task if isinstance(task, ThrowTask) else ThrowTask(task)
         res = run_many(list(configs.values()), task.rewards, task.n_weights, progress=progress)
         return dict(zip(configs, res, strict=True))
@@ -144,7 +151,7 @@ def backend(ray: str | None | bool = LOCAL,
     """Hold one Ray session (if ``ray`` is not :data:`LOCAL`) for several sweeps; yields its
     start-up time in seconds (None when running here), reported apart from the sweeps: Ray's
     start and every worker process importing MuJoCo and compiling the task."""
-    if ray is LOCAL:
+    if _local(ray):
         yield None
         return
     import functools
@@ -152,8 +159,7 @@ def backend(ray: str | None | bool = LOCAL,
     from robokit import cluster
 
     tc = task.config if isinstance(task, ThrowTask) else task
-    with cluster.session(None if ray is True else ray,
-                         warm=functools.partial(_warm, task_config=tc)) as s:
+    with cluster.Backend.of(ray).session(warm=functools.partial(_warm, task_config=tc)) as s:
         yield s.startup_s
 
 
@@ -236,7 +242,7 @@ def homework(out: Path, task: ThrowTask | ThrowConfig | None = None,
                               "note": "mean_policy returns are evaluated here (the task's "
                                       "physics='reference': one simulation, RK4 at this many "
                                       "substeps per 0.01 s control step)"},
-        "backend": "local" if ray is LOCAL else "ray",
+        "backend": "local" if _local(ray) else "ray",
         "timing_s": timing,
         "note": "headline per configuration: mean_policy (the final mean policy theta = mu, no "
                 "exploration noise, at the reference physics, mean over trials with a 95% t "
@@ -276,7 +282,7 @@ def train(out: Path, cfg: SearchConfig, task: ThrowTask | ThrowConfig | None = N
     save_curves(results, out / CURVES)
     plot_curves(results, ["run"], out / "curve.png", cfg.name)
     summary = summarize(results, mean_policy_returns(results, tc))["run"]
-    summary.update(seconds=seconds, figure="curve.png", backend="local" if ray is LOCAL else "ray")
+    summary.update(seconds=seconds, figure="curve.png", backend="local" if _local(ray) else "ray")
     if startup is not None:
         summary["ray_startup_s"] = startup
     best = best_of({"run": summary})
