@@ -25,6 +25,7 @@ def same(a, b) -> bool:
                for k in KEYS)
 
 
+@pytest.mark.ray
 def test_the_homework_sweep_on_ray_equals_the_local_one_bit_for_bit(task, ray_session):
     configs = {**experiments.homework_configs(SMALL), **experiments.compare_configs(SMALL)}
     local = experiments.run_configs(configs, task)
@@ -47,6 +48,7 @@ def test_the_family_is_the_same_for_any_thread_count():
         assert same(one[key], two[key]), key
 
 
+@pytest.mark.ray
 def test_exploration_on_ray_equals_the_local_one(task, ray_session):
     cfg = exploration.ExploreConfig(trials=2, iterations=3, episodes=8)
     a = exploration.compare(task, cfg)

@@ -9,9 +9,8 @@ from thrower.search import METHODS, run_many
 from thrower.summary import reference_task
 from thrower.task import ThrowTask
 
-pytestmark = [pytest.mark.ray, pytest.mark.slow]
-
-
+@pytest.mark.ray
+@pytest.mark.slow
 def test_tune_rows_are_the_settings_run_here(ray_session, tmp_path):
     cfg = tune.TuneConfig(budget=100, samples=1, trials=1, seed=4, methods="pg,snes")
     res = tune.run(cfg, log=tmp_path / "tune.log")
