@@ -9,6 +9,7 @@ from thrower.search import METHODS, run_many
 from thrower.summary import reference_task
 from thrower.task import ThrowTask
 
+
 @pytest.mark.ray
 @pytest.mark.slow
 def test_tune_rows_are_the_settings_run_here(ray_session, tmp_path):
