@@ -80,6 +80,12 @@ def _homework_options(p) -> None:
                    help="also run the method comparison (default: on)")
 
 
+def _tune_options(p) -> None:
+    p.add_argument("--verbose", action="store_true",
+                   help="show Ray Tune's own progress and logs (default: they go to tune.log in "
+                        "the run folder)")
+
+
 def _render_options(p) -> None:
     hcli.add_video_args(p, 2, "render every STRIDE-th 100 Hz sample; the video plays in real time")
     p.add_argument("--iterations", type=_ints, default=None, metavar="I1,I2,...",
@@ -108,8 +114,8 @@ def _bench_options(p) -> None:
 
 
 def _commands():
-    from thrower.experiments import SweepConfig
     from thrower.exploration import ExploreConfig
+    from thrower.protocol import SweepConfig
     from thrower.search import SearchConfig
     from thrower.tune import TuneConfig
 
@@ -120,13 +126,15 @@ def _commands():
                   [_config_options(SearchConfig), _run_options]),
         "homework": ("5.3b-e and the method comparison: curves, summary, figures",
                      [_config_options(SweepConfig), _homework_options, _run_options]),
-        "compare": ("the method comparison only (PG, natural, REPS, CMA-ES)",
+        "compare": ("the method comparison only: the episodic policy-search family (PG, natural, "
+                     "REPS, CMA-ES, PoWER, PI-BB, CEM, SNES, PGPE) at the homework's budget",
                     [_config_options(SweepConfig), _run_options]),
         "explore": ("5.4a: parameter-space vs action-space exploration",
                     [_config_options(ExploreConfig), _run_options]),
-        "tune": ("Ray Tune over alpha, alpha_sigma, sigma0, episodes (CMA-ES: sigma0, "
-                 "population) at a budget of episodes per trial (always on Ray)",
-                 [_config_options(TuneConfig), _run_options]),
+        "tune": ("Ray Tune over the settings of any method of the family (step sizes, "
+                 "temperatures, sigma0, episodes) at a budget of episodes per trial, scored by "
+                 "the final mean policy (always on Ray)",
+                 [_config_options(TuneConfig), _tune_options, _run_options]),
         "render": ("offscreen video of a throw (MP4 H.264 or GIF)",
                    [_theta_options, _render_options]),
         "view": ("play a throw in MuJoCo's interactive viewer (needs a display)",
@@ -225,9 +233,10 @@ def _cmd_train(a) -> int:
     cfg, task = from_args(SearchConfig, a), _task_config(a)
     with run_folder(a.out, configs={"search": cfg, "task": task}, command=a.command_line) as tmp:
         s = experiments.train(tmp, cfg, task, ray=_ray(a), progress=_progress(a))
-    print(f"{cfg.name}: final mean return {_g(s['final_mean_return'])}, best "
-          f"{_g(s['best_return'])}, diverged {s['diverged_trials']}/{cfg.trials}, "
-          f"{s['seconds']:.1f} s -> {a.out}")
+    mp, ex = s["mean_policy"], s["exploratory"]
+    print(f"{cfg.name}: final mean policy {_g(mp['return'])}{_ci(mp['ci95'])} (reference "
+          f"physics), exploratory average {_g(ex['return'])}{_ci(ex['ci95'])}, diverged "
+          f"{s['diverged_trials']}/{cfg.trials}, {s['seconds']:.1f} s -> {a.out}")
     if s["diverged_trials"] == cfg.trials:
         print(f"{PROG} train: warning: every trial diverged; the run folder records how, and "
               "holds no best throw (try a smaller --alpha or --sigma0)", file=sys.stderr)
@@ -235,12 +244,17 @@ def _cmd_train(a) -> int:
     return 0
 
 
+def _ci(ci) -> str:
+    return f" [{ci[0]:.4g}, {ci[1]:.4g}]" if ci else ""
+
+
 def _print_sweep(doc: dict, out: Path) -> None:
+    print("  final mean policy (theta = mu, reference physics; 95% CI over trials) | "
+          "exploratory average of the last iteration")
     for key, s in doc["configurations"].items():
-        ci = s["final_ci95"]
-        print(f"  {key:<32} final {_g(s['final_mean_return'], '11.4g')}"
-              + (f"  95% CI [{ci[0]:.4g}, {ci[1]:.4g}]" if ci else "")
-              + f"  diverged {s['diverged_trials']}  best {_g(s['best_return'])}")
+        mp, ex = s["mean_policy"], s["exploratory"]
+        print(f"  {key:<30} {_g(mp['return'], '10.4g')}{_ci(mp['ci95']):<22} | "
+              f"{_g(ex['return'], '10.4g')}{_ci(ex['ci95']):<22} diverged {s['diverged_trials']}")
     t = doc["timing_s"]
     for part in ("homework", "compare"):
         if f"{part}_sweep" in t:
@@ -252,8 +266,9 @@ def _print_sweep(doc: dict, out: Path) -> None:
 
 def _sweep(a, parts: Sequence[str]) -> int:
     from thrower import experiments
+    from thrower.protocol import SweepConfig
 
-    sweep, task = from_args(experiments.SweepConfig, a), _task_config(a)
+    sweep, task = from_args(SweepConfig, a), _task_config(a)
     failure = None
     with run_folder(a.out, configs={"sweep": sweep, "task": task,
                                     "parts": {"parts": list(parts)}}, command=a.command_line) as tmp:
@@ -293,18 +308,18 @@ def _cmd_explore(a) -> int:
 def _cmd_tune(a) -> int:
     from thrower import tune
 
-    cfg, task = from_args(tune.TuneConfig, a), _task_config(a)
+    cfg, task = from_args(tune.TuneConfig, a), _task_config(a)  # checked before Ray starts
     ray = a.ray.address if a.ray.ray else None  # tune always runs on Ray
     with run_folder(a.out, configs={"tune": cfg, "task": task}, command=a.command_line) as tmp:
-        res = tune.run(cfg, task, ray=ray, progress=_progress(a))
+        res = tune.run(cfg, task, ray=ray, progress=_progress(a), log=tmp / "tune.log",
+                       verbose=a.verbose)
         tune.write(tmp, res)
     print(tune.table(res), end="")
     b = res["best"]
     print(f"best: {b['method']} sigma0 {b['sigma0']:.3g}, {b['episodes']} episodes/iteration"
-          + (f", alpha {b['alpha']:.3g}, alpha_sigma {b['alpha_sigma']:.3g}"
-             if b["method"] == "pg" else "")
-          + f": final mean return {_g(b['final_mean_return'])}; {res['total_episodes']} "
-          f"episodes in all; results in {a.out}")
+          + (f", {tune.settings_text(b['settings'])}" if b["settings"] else "")
+          + f": final mean policy {_g(b['mean_policy_return'])} (reference physics); "
+          f"{res['total_episodes']} episodes in all; results in {a.out}")
     return 0
 
 
