@@ -263,3 +263,9 @@ def test_method_table_headlines_the_mean_policy(results, tmp_path):
     # the best single episode is reported, labelled, and not in the headlines
     glance = md.split("## 5.1")[0]
     assert "best episode" not in glance.lower() and "single best episode" in md
+
+
+def test_the_thrower_section_names_configurations_of_the_one_table():
+    from thrower import protocol, results
+
+    assert set(results.KEYS.values()) <= set(protocol.LABELS)

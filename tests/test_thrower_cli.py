@@ -49,7 +49,8 @@ def test_options_are_the_config_fields_with_their_defaults(command, classes):
 def test_help_has_units_and_choices(thrower):
     rc, out, _ = thrower("train", "--help")
     assert rc == 0
-    for text in ("{pg,natural,reps,cmaes}", "{none,mean,optimal}", "[N m/rad]", "--ray [ADDRESS]",
+    for text in ("{pg,natural,reps,cmaes,power,pibb,cem,snes,pgpe}", "{none,mean,optimal}",
+                 "[N m/rad]", "--ray [ADDRESS]",
                  "(default: 0.1)", "[nats]", "--no-learn-sigma"):
         assert text in out, text
 
@@ -77,7 +78,7 @@ def test_train_writes_a_complete_run_folder(thrower, tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     (res,) = experiments.run_configs({"r": SearchConfig(method="reps", trials=2, iterations=3,
                                                         episodes=5, seed=3)}, None).values()
-    assert summary["best_return"] == res["best_return"]  # the CLI is the library call
+    assert summary["best_return"] == res.best_return  # the CLI is the library call
 
 
 def test_homework_small_and_the_best_throw(thrower, tmp_path):
@@ -85,7 +86,7 @@ def test_homework_small_and_the_best_throw(thrower, tmp_path):
     rc, text, err = thrower("homework", "--out", out, *SMALL)
     assert rc == 0, err
     summary = json.loads((out / "summary.json").read_text())
-    assert len(summary["configurations"]) == 10 and "homework sweep: 150 rollouts" in text
+    assert len(summary["configurations"]) == 14 and "homework sweep: 150 rollouts" in text
     for name in ("b_no_baseline.png", "c_baseline.png", "d_learning_rates.png",
                  "e_learned_sigma.png", "compare_methods.png", "curves.npz", "best_theta.json"):
         assert (out / name).stat().st_size > 0
@@ -123,19 +124,19 @@ def test_explore_small(thrower, tmp_path):
     (["rollout", "--measure", "best"], "invalid choice"),
     (["train", "--out", "o", "--method", "sgd"], "invalid choice: 'sgd'"),
     (["train", "--out", "o", "--baseline", "median"], "invalid choice: 'median'"),
-    (["train", "--out", "o", "--alpha", "0"], "alpha must be a number in (0, 1e+06]"),
-    (["train", "--out", "o", "--alpha", "1e300"], "diverges at once"),
+    (["train", "--out", "o", "--alpha", "0"], "--alpha must be a finite number in (0, 1e+06], got 0"),
+    (["train", "--out", "o", "--alpha", "1e300"], "got 1e+300"),
     (["train", "--out", "o", "--sigma-min", "100", "--sigma0", "1"],
      "sigma_min (100) must be <= sigma0 (1)"),
-    (["train", "--out", "o", "--learn-sigma", "--sigma-min", "0"], "sigma_min must be > 0"),
+    (["train", "--out", "o", "--learn-sigma", "--sigma-min", "0"], "--sigma-min must be a finite number > 0"),
     (["train", "--out", "o", "--seed", "-1"], "seed must be an integer >= 0"),
     (["train", "--out", "o", "--episodes", "1.5"], "expected an integer"),
     (["train", "--out", "o", "--method", "cmaes", "--episodes", "1"], "at least 2 episodes"),
     (["homework", "--out", "o", "--trials", "0"], "trials must be an integer >= 1"),
     (["homework", "--out", "o", "--seed=-5"], "seed must be"),
     (["explore", "--out", "o", "--sigma", "1e9"], "unstable"),
-    (["tune", "--out", "o", "--methods", "pg,sgd"], "methods must be some of pg, cmaes"),
-    (["tune", "--out", "o", "--budget", "10"], "budget must be >= 100"),
+    (["tune", "--out", "o", "--methods", "pg,sgd"], "--methods must be some of pg, natural, reps, cmaes"),
+    (["tune", "--out", "o", "--budget", "10"], "--budget must be an integer in [100, 1e+07]"),
     (["bench", "--repeats", "0"], "--repeats: must be an integer >= 1, got 0"),
     (["bench", "--batch", "0"], "--batch: must be an integer >= 1, got 0"),
     (["render", "--out", "v.gif", "--stride", "0"], "--stride: must be an integer >= 1"),

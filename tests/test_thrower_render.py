@@ -18,7 +18,7 @@ def good_theta():
     task = ThrowTask()
     (res,) = run_many([SearchConfig(method="cmaes", trials=1, iterations=25, episodes=16,
                                     seed=0)], task.rewards, 10)
-    return res["best_theta"], res["best_return"]
+    return res.best_theta, res.best_return
 
 
 def _red_pixels(frame):

@@ -71,7 +71,6 @@ def worker_task(task_config: ThrowConfig) -> ThrowTask:
     return _TASKS[key]
 
 
-_worker_task = worker_task  # the old private name (thrower/exploration.py imports it)
 
 
 def _ray_trial(unit: tuple[SearchConfig, int, ThrowConfig]):

@@ -150,10 +150,10 @@ def explore_trial(task: ThrowTask, cfg: ExploreConfig, trial: int, action_noise:
 
 
 def _ray_trial(unit: tuple[ThrowConfig, ExploreConfig, int, float]) -> dict:
-    from thrower.experiments import _worker_task
+    from thrower.experiments import worker_task
 
     task_config, cfg, trial, noise = unit
-    return explore_trial(_worker_task(task_config), cfg, trial, noise)
+    return explore_trial(worker_task(task_config), cfg, trial, noise)
 
 
 def compare(task: ThrowTask | ThrowConfig | None = None, cfg: ExploreConfig | None = None, *,

@@ -76,6 +76,11 @@ def method_rows(configs: dict) -> list[list[str]]:
     return rows
 
 
+def _mean(s: dict | None) -> float | None:
+    """The final mean policy's return (theta = mu) at the reference physics, where recorded."""
+    return s["mean_policy"]["return"] if s is not None and "mean_policy" in s else None
+
+
 def _exploratory(s: dict | None) -> float | None:
     if s is None:
         return None
@@ -164,7 +169,7 @@ def _questions_de(page, configs: dict, figs: dict) -> None:
     _answer(page, figs, "5.3e", "Learning sigma too", text, "e_learned_sigma.png")
 
 
-def _question_f(page, configs: dict) -> None:
+def _question_f(page, configs: dict, figs: dict) -> None:
     page.h3("5.3f Natural gradient")
     page.p(NATURAL)
     page.p(NATURAL_EASY)
@@ -173,8 +178,12 @@ def _question_f(page, configs: dict) -> None:
         page.missing(f"no natural-gradient run in this summary: `{COMMANDS['homework']}` with the "
                      "comparison (without `--no-compare`) runs it.")
         return
-    rows = [[s["name"], page.g(_exploratory(s)), s["diverged_trials"]] for s in natural.values()]
-    page.table(["natural-gradient run", "exploratory average (final iteration)", "diverged"], rows)
+    rows = [[s["name"], page.g(_mean(s)), page.g(_exploratory(s)), s["diverged_trials"]]
+            for s in natural.values()]
+    page.table(["natural-gradient run", "final mean policy (reference physics)",
+                "exploratory average (final iteration)", "diverged"], rows)
+    if "f_natural_gradient.png" in figs:
+        page.figs([figs["f_natural_gradient.png"]], "5.3f natural vs vanilla gradient")
     d4 = configs.get(KEYS["d4"])
     fixed = [s for s in natural.values() if not s["config"]["learn_sigma"]]
     if fixed and d4 and _exploratory(fixed[0]) is not None and _exploratory(d4) is not None:
@@ -235,7 +244,7 @@ def _policy_search(page) -> None:
     _table(page, hw)
     _questions_bc(page, configs, figs)
     _questions_de(page, configs, figs)
-    _question_f(page, configs)
+    _question_f(page, configs, figs)
     _extras(page, hw, figs)
 
 
