@@ -123,6 +123,7 @@ def _report(exc: BaseException, prog: str) -> int:
     ROBOKIT_DEBUG=1 set, and what is not an error: SystemExit)."""
     from robokit.atomic import describe_os_error
 
+    exc = _signal_cause(exc)
     if isinstance(exc, RobokitError):
         _say(f"{prog}: {exc.kind}: {_one_line(exc)}")
         return exc.exit_status
@@ -146,6 +147,19 @@ def _report(exc: BaseException, prog: str) -> int:
              "ROBOKIT_DEBUG=1 for the traceback; please report it)")
         return EXIT_INTERNAL
     raise exc
+
+
+def _signal_cause(exc: BaseException) -> BaseException:
+    """The signal's exception when ``exc`` wraps one: a handler that raised inside a C callback
+    (Ray's ``check_signals`` during ``ray.wait``) surfaces as a SystemError whose cause is the
+    KeyboardInterrupt or Terminated; that is the signal, not an internal error."""
+    seen, e = set(), exc
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt | Terminated):
+            return e
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return exc
 
 
 def _handlers():
