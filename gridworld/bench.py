@@ -41,7 +41,10 @@ def _seconds(fn) -> float:
 
 
 def run(cfg: BenchConfig) -> dict:
-    """Time the pipeline and the bounds; returns a JSON-ready dict (seconds, bytes)."""
+    """Time the pipeline and the bounds; returns a JSON-ready dict (seconds, bytes).
+
+    Longer than most functions here on purpose: it is one timed pipeline read top to bottom
+    (map, parse, model, solve, the bare bounds), each stage timed in the same run."""
     memory.check(bench_bytes(cfg.size, cfg.horizon), f"bench on a {cfg.size} x {cfg.size} map",
                  "choose a smaller --size")
     grid = maps.random_map(cfg.size, cfg.size, np.random.default_rng(cfg.seed))

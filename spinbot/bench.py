@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
-from robokit.config import check_fields, is_int, option
+from robokit.config import check_fields, check_value, option
 from robokit.errors import InputError
 from spinbot.generation import GenerateConfig, generate
 from spinbot.model import build_model, load_spec
@@ -61,25 +61,58 @@ def _bare_batch(model: mujoco.MjModel, nsim: int, threads: int):
     return mjbatch.Batch(model, nsim=nsim, nthread=threads)
 
 
-def run(samples: int = 5000, trajectories: int = 200, threads: int = 0, repeats: int = 3,
-        loop_samples: int = 20000, warp: bool = False, warp_trajectories: int = 4096) -> dict:
+def run(config: BenchConfig | None = None, *, loop_samples: int = 20000, **kwargs) -> dict:
     """Samples/s of ``generate`` and of the bare batched physics (best of ``repeats``,
     interleaved: this machine is shared and its load drifts), with the ratio of every round
     (wall clock, and CPU time of the whole process) so that the spread shows; with ``warp``,
-    the Warp backend too (:func:`run_warp`)."""
-    for name, v in (("samples", samples), ("trajectories", trajectories), ("repeats", repeats),
-                    ("warp_trajectories", warp_trajectories)):
-        if not is_int(v) or v < 1:
-            raise InputError(f"{name} must be an integer >= 1, got {v!r}")
-    if not is_int(threads) or threads < 0:
-        raise InputError(f"threads must be an integer >= 0 (0: all CPUs), got {threads!r}")
-    cfg = GenerateConfig(samples=samples, trajectories=trajectories, threads=threads)
-    total = cfg.total
+    the Warp backend too (:func:`run_warp`). ``config`` or the :class:`BenchConfig` fields as
+    keywords (validated there); ``loop_samples``: the per-sample Python loop's length."""
+    cfg = config if config is not None else BenchConfig(**kwargs)
+    if not isinstance(cfg, BenchConfig):
+        raise InputError(f"bench.run takes a BenchConfig, got {type(cfg).__name__}")
+    check_value("loop_samples", loop_samples, integer=True, low=1)
+    n, samples, threads = cfg.trajectories, cfg.samples, cfg.threads
+    gen_cfg = GenerateConfig(samples=samples, trajectories=n, threads=threads)
 
     def gen():
-        for _ in generate(cfg):
+        for _ in generate(gen_cfg):
             pass
 
+    bare, old = _bare(n, samples, threads), _old_physics(n, samples, threads)
+    rounds = []
+    for _ in range(cfg.repeats):
+        (tg, cg), (tb, cb), (to, _c) = _timed(gen), _timed(bare), _timed(old)
+        rounds.append({"generate_s": tg, "bare_s": tb, "old_s": to, "wall_ratio": tb / tg,
+                       "cpu_ratio": cb / cg if cg > 0 else float("nan")})
+    total = gen_cfg.total
+    gen_rate = total / min(r["generate_s"] for r in rounds)
+    bare_rate = total / min(r["bare_s"] for r in rounds)
+    loop_rate = loop_samples / _best(_python_loop(loop_samples), 1)
+    out = {
+        "samples": total,
+        "trajectories": n,
+        "threads": threads or "all",
+        "physics": "RK4, one step per 2 ms control period, digital PD with zero-order hold",
+        "generate_samples_per_s": gen_rate,
+        "bare_steps_per_s": bare_rate,
+        "generate_over_bare": gen_rate / bare_rate,
+        "python_loop_samples_per_s": loop_rate,
+        "generate_over_loop": gen_rate / loop_rate,
+        "old_physics_rollout_samples_per_s": total / min(r["old_s"] for r in rounds),
+        "rounds": rounds,
+        "wall_ratio_range": [min(r["wall_ratio"] for r in rounds),
+                             max(r["wall_ratio"] for r in rounds)],
+        "cpu_ratio_range": [min(r["cpu_ratio"] for r in rounds),
+                            max(r["cpu_ratio"] for r in rounds)],
+        "load_average": list(os.getloadavg()),
+    }
+    if cfg.warp:
+        out["warp"] = run_warp(samples, cfg.warp_trajectories, cfg.repeats)
+    return out
+
+
+def _bare(trajectories: int, samples: int, threads: int):
+    """The bare baseline: the same compiled model stepped open loop in one ``Batch.step``."""
     bare_b = _bare_batch(build_model(scene=False), trajectories, threads)
 
     def bare():
@@ -87,8 +120,11 @@ def run(samples: int = 5000, trajectories: int = 200, threads: int = 0, repeats:
         bare_b.qpos[:, 2] = 0.5
         bare_b.ctrl[:] = (24.525, 0.0, 0.0)
         bare_b.step(nstep=samples)
+    return bare
 
-    # the physics before issue 9: PD in affine actuators, implicitfast, one step a sample
+
+def _old_physics(trajectories: int, samples: int, threads: int):
+    """The physics before issue 9: PD in affine actuators, implicitfast, one step a sample."""
     spec = load_spec(scene=False)
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     for name, kp, kd in zip(("q1", "q2", "q3"), (1000, 200, 1000), (100, 18, 77), strict=True):
@@ -103,7 +139,11 @@ def run(samples: int = 5000, trajectories: int = 200, threads: int = 0, repeats:
         old_b.reset()
         old_b.qpos[:, 2] = 0.5
         old_b.rollout(samples, control=old_ctrl, record=("sensordata", "qacc", "actuator_force"))
+    return old
 
+
+def _python_loop(loop_samples: int):
+    """The same physics and logging, one simulation, Python every sample."""
     from spinbot.controller import PDController
     from spinbot.model import read_params
 
@@ -113,7 +153,7 @@ def run(samples: int = 5000, trajectories: int = 200, threads: int = 0, repeats:
     log = np.empty((loop_samples, 12))
     q_des, qd_des = np.array([0.0, 0.0, 0.5]), np.zeros(3)
 
-    def loop():  # the same physics and logging, one simulation, Python every sample
+    def loop():
         mujoco.mj_resetData(m1, d)
         d.qpos[2] = 0.5
         for k in range(loop_samples):
@@ -122,39 +162,7 @@ def run(samples: int = 5000, trajectories: int = 200, threads: int = 0, repeats:
             mujoco.mj_forward(m1, d)
             log[k, 0:3], log[k, 3:6], log[k, 6:9], log[k, 9:12] = d.qpos, d.qvel, d.qacc, u
             mujoco.mj_step(m1, d)
-
-    rounds = []
-    for _ in range(repeats):
-        (tg, cg), (tb, cb), (to, _c) = _timed(gen), _timed(bare), _timed(old)
-        rounds.append({"generate_s": tg, "bare_s": tb, "old_s": to, "wall_ratio": tb / tg,
-                       "cpu_ratio": cb / cg if cg > 0 else float("nan")})
-    t_gen = min(r["generate_s"] for r in rounds)
-    t_bare = min(r["bare_s"] for r in rounds)
-    t_old = min(r["old_s"] for r in rounds)
-    t_loop = _best(loop, 1)
-    gen_rate, bare_rate, old_rate = total / t_gen, total / t_bare, total / t_old
-    loop_rate = loop_samples / t_loop
-    out = {
-        "samples": total,
-        "trajectories": trajectories,
-        "threads": threads or "all",
-        "physics": "RK4, one step per 2 ms control period, digital PD with zero-order hold",
-        "generate_samples_per_s": gen_rate,
-        "bare_steps_per_s": bare_rate,
-        "generate_over_bare": gen_rate / bare_rate,
-        "python_loop_samples_per_s": loop_rate,
-        "generate_over_loop": gen_rate / loop_rate,
-        "old_physics_rollout_samples_per_s": old_rate,
-        "rounds": rounds,
-        "wall_ratio_range": [min(r["wall_ratio"] for r in rounds),
-                             max(r["wall_ratio"] for r in rounds)],
-        "cpu_ratio_range": [min(r["cpu_ratio"] for r in rounds),
-                            max(r["cpu_ratio"] for r in rounds)],
-        "load_average": list(os.getloadavg()),
-    }
-    if warp:
-        out["warp"] = run_warp(samples, warp_trajectories, repeats)
-    return out
+    return loop
 
 
 def run_warp(samples: int = 5000, trajectories: int = 4096, repeats: int = 3) -> dict:

@@ -68,6 +68,8 @@ def _add_ray(p: argparse.ArgumentParser, what: str) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``spinbot`` command line. Long on purpose: it declares every subcommand in one
+    place (their options come from the configs' fields, declared once there)."""
     from spinbot.generation import GenerateConfig
     from spinbot.identify import IdentifyConfig
     from spinbot.model import ModelOverrides
@@ -410,8 +412,7 @@ def _bench(a) -> int:
     cfg = from_args(bench.BenchConfig, a)
     if cfg.warp:
         _warp_note()
-    r = bench.run(samples=cfg.samples, trajectories=cfg.trajectories, threads=cfg.threads,
-                  repeats=cfg.repeats, warp=cfg.warp, warp_trajectories=cfg.warp_trajectories)
+    r = bench.run(cfg)
     if a.json:
         print(dumps(r))
         return 0

@@ -105,6 +105,10 @@ def generate(config: GenerateConfig, progress: bool = False) -> Iterator[Dataset
     thread count. Raises InputError before simulating if the controller cannot be stable or
     the work cannot fit in memory, and naming the trajectory and time if a simulation
     becomes unstable; nothing unstable is ever yielded.
+
+    Longer than most functions here on purpose: it is the one loop over chunks (simulate,
+    check, sense, yield, with the progress bar and the signal checks); its steps are this
+    module's functions.
     """
     _check_config(config)
     model = build_model(config.overrides, scene=False)

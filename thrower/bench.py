@@ -83,7 +83,10 @@ def warp_rate(task: ThrowTask, thetas: np.ndarray, repeats: int) -> dict:
 
 
 def run(task: ThrowTask, config: BenchConfig | None = None, **kwargs) -> dict:
-    """Measure; ``config`` or the :class:`BenchConfig` fields as keywords."""
+    """Measure; ``config`` or the :class:`BenchConfig` fields as keywords.
+
+    Longer than most functions here on purpose: the measurements interleave in one loop
+    (bare rollouts, rewards, each backend) so that they share the machine's load drift."""
     if config is None:
         unknown = sorted(set(kwargs) - set(BenchConfig.__dataclass_fields__))
         if unknown:
