@@ -153,7 +153,8 @@ def check_fields(cfg: Any) -> None:
         if isinstance(x, tuple | list):
             bad = [v for v in x if not within(v, b)]
             if bad:
-                raise InputError(f"{name} must hold values that are each {describe_bounds(b)}, "
+                each = describe_bounds({**b, "nullable": False})
+                raise InputError(f"{name} must hold values that are each {each}, "
                                  f"got {x!r}")
         elif not within(x, b):
             raise InputError(f"{name} must be {describe_bounds(b)}, got {x!r}")

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from robokit.config import is_real, option
+from robokit.config import check_fields, option
 from robokit.errors import InputError
 from robokit.paths import model_path
 
@@ -142,28 +142,33 @@ class ModelOverrides:
     """
 
     m1: float | None = option(None, help="point mass at joint 2", unit="kg",
-                              default_text="the model's value, 1.0")
+                              default_text="the model's value, 1.0", low=0, low_open=True,
+                              nullable=True)
     m2: float | None = option(None, help="point mass at E", unit="kg",
-                              default_text="the model's value, 1.5")
+                              default_text="the model's value, 1.5", low=0, low_open=True,
+                              nullable=True)
     g: float | None = option(None, help="gravitational acceleration (positive, along -z)",
                              unit="m/s^2", flag="--gravity",
-                             default_text="the model's value, 9.81")
+                             default_text="the model's value, 9.81", low=0, nullable=True)
     damping: tuple[float, float, float] | None = option(
         None, help="viscous damping per joint", unit="N s/m, N m s/rad, N s/m", n=3,
-        metavar="D1,D2,D3", default_text="the model's value, 0")
+        metavar="D1,D2,D3", default_text="the model's value, 0", low=0, nullable=True)
     friction: tuple[float, float, float] | None = option(
         None, help="Coulomb friction per joint", unit="N, N m, N", n=3, metavar="F1,F2,F3",
-        default_text="the model's value, 0")
+        default_text="the model's value, 0", low=0, nullable=True)
     rotor_inertia: float | None = option(None, help="rotor inertia of joint q2", unit="kg m^2",
-                                         default_text="the model's value, 0")
+                                         default_text="the model's value, 0", low=0,
+                                         nullable=True)
     kp: tuple[float, float, float] | None = option(
-        None, help="PD position gains", unit="N/m, N m/rad, N/m", n=3, metavar="K1,K2,K3",
-        default_text="the model's value")
+        None, help="PD position gains (> 0: without position feedback a joint drifts off its "
+        "trajectory)", unit="N/m, N m/rad, N/m", n=3, metavar="K1,K2,K3",
+        default_text="the model's value", low=0, low_open=True, nullable=True)
     kd: tuple[float, float, float] | None = option(
         None, help="PD velocity gains", unit="N s/m, N m s/rad, N s/m", n=3, metavar="K1,K2,K3",
-        default_text="the model's value")
+        default_text="the model's value", low=0, nullable=True)
     rate: float | None = option(None, help="logging and control rate = 1 / control period",
-                                unit="Hz", default_text="the model's value, 500")
+                                unit="Hz", default_text="the model's value, 500", low=0,
+                                low_open=True, nullable=True)
     q3_range: tuple[float, float] | None = option(
         None, help="range of the radial joint q3, both > 0", unit="m", n=2, metavar="LO,HI",
         default_text="the model's value, 0.1,1.0")
@@ -175,22 +180,7 @@ class ModelOverrides:
     def __post_init__(self):
         for name, n in (("damping", 3), ("friction", 3), ("kp", 3), ("kd", 3), ("q3_range", 2)):
             object.__setattr__(self, name, _opt_vec(n, name)(getattr(self, name)))
-        for name, unit in (("m1", "kg"), ("m2", "kg"), ("rate", "Hz")):
-            v = getattr(self, name)
-            if v is not None and not (is_real(v) and math.isfinite(v) and v > 0):
-                raise InputError(f"{name} must be a finite value > 0 {unit}, got {v!r}")
-        for name, unit in (("g", "m/s^2"), ("rotor_inertia", "kg m^2")):
-            v = getattr(self, name)
-            if v is not None and not (is_real(v) and math.isfinite(v) and v >= 0):
-                label = "gravity" if name == "g" else name.replace("_", " ")
-                raise InputError(f"{label} must be a finite value >= 0 {unit}, got {v!r}")
-        for name in ("damping", "friction", "kp", "kd"):
-            v = getattr(self, name)
-            if v is not None and not all(math.isfinite(x) and x >= 0 for x in v):
-                raise InputError(f"{name} must be finite and >= 0 per joint, got {list(v)}")
-        if self.kp is not None and not all(x > 0 for x in self.kp):
-            raise InputError(f"kp must be > 0 per joint (without position feedback a joint "
-                             f"drifts off its trajectory), got {list(self.kp)}")
+        check_fields(self)
         if self.q3_range is not None:
             lo, hi = self.q3_range
             if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):

@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
-from robokit.config import is_int
+from robokit.config import check_value
 from robokit.errors import InputError
 from robokit.mujoco_warnings import mujoco_warnings_counted
 from spinbot.controller import PDController
@@ -75,11 +75,9 @@ class Simulator:
     """
 
     def __init__(self, model: mujoco.MjModel, nsim: int, threads: int = 0, substeps: int = 1):
-        if not is_int(substeps) or substeps < 1:
-            raise InputError(f"substeps must be an integer >= 1, got {substeps!r}")
-        if not is_int(nsim) or nsim < 1 or not is_int(threads) or threads < 0:
-            raise InputError(f"nsim must be an integer >= 1 and threads >= 0, got {nsim!r}, "
-                             f"{threads!r}")
+        check_value("substeps", substeps, integer=True, low=1)
+        check_value("nsim", nsim, integer=True, low=1)
+        check_value("threads", threads, integer=True, low=0)
         self.params = read_params(model)
         self.period = float(model.opt.timestep)
         model = copy.copy(model)

@@ -134,7 +134,7 @@ def test_explore_small(thrower, tmp_path):
     (["train", "--out", "o", "--method", "cmaes", "--episodes", "1"], "at least 2 episodes"),
     (["homework", "--out", "o", "--trials", "0"], "trials must be an integer >= 1"),
     (["homework", "--out", "o", "--seed=-5"], "seed must be"),
-    (["explore", "--out", "o", "--sigma", "1e9"], "unstable"),
+    (["explore", "--out", "o", "--sigma", "1e9"], "--sigma must be a finite number in (0, 10000]"),
     (["tune", "--out", "o", "--methods", "pg,sgd"], "--methods must be some of pg, natural, reps, cmaes"),
     (["tune", "--out", "o", "--budget", "10"], "--budget must be an integer in [100, 1e+07]"),
     (["bench", "--repeats", "0"], "--repeats: must be an integer >= 1, got 0"),

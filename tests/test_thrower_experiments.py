@@ -166,7 +166,8 @@ def test_sweep_config_refuses_bad_values(kw, word):
         experiments.SweepConfig(**kw)
 
 
-@pytest.mark.parametrize("kw,word", [(dict(sigma=0.0), "sigma"), (dict(sigma=1e9), "unstable"),
+@pytest.mark.parametrize("kw,word", [(dict(sigma=0.0), "sigma"),
+                                     (dict(sigma=1e9), r"sigma must be a finite number in \(0, 10000\]"),
                                      (dict(epsilon=-1.0), "epsilon"), (dict(trials=0), "trials")])
 def test_explore_config_refuses_bad_values(kw, word):
     with pytest.raises(InputError, match=word):

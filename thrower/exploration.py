@@ -21,14 +21,11 @@ credited to anything the policy can learn; the projection back onto the DMP disc
 from __future__ import annotations
 
 import dataclasses
-import math
-import numbers
 from dataclasses import dataclass
 
 import numpy as np
 
 from robokit.config import check_fields, option
-from robokit.errors import InputError
 from thrower.search import SearchConfig, reps_weights
 from thrower.task import ThrowConfig, ThrowTask
 
@@ -40,9 +37,10 @@ class ExploreConfig:
     trials: int = option(5, help="independent trials")
     iterations: int = option(60, help="iterations per trial")
     episodes: int = option(25, help="episodes (rollouts) per iteration and explorer")
-    sigma: float = option(10.0, unit="weight units",
-                          help="parameter-space noise std per weight; the action-space noise "
-                               "per step is matched to it")
+    sigma: float = option(10.0, unit="weight units", low=0, low_open=True, high=1e4,
+                          help="parameter-space noise std per weight (at most 1e4: weights "
+                               "drawn with a larger std make the throws unstable); the "
+                               "action-space noise per step is matched to it")
     epsilon: float = option(1.0, unit="nats", help="KL bound of the REPS update of both explorers")
     seed: int = option(0, help="master seed (>= 0): the noise match draws from "
                                "SeedSequence(seed).spawn(trials + 2)[0], trial i from [i + 1], the "
@@ -55,10 +53,6 @@ class ExploreConfig:
         check_fields(self)
         SearchConfig(trials=self.trials, iterations=self.iterations, episodes=self.episodes,
                      seed=self.seed, epsilon=self.epsilon)  # the same checks and messages
-        s = self.sigma
-        if not (isinstance(s, numbers.Real) and math.isfinite(s) and 0 < s <= 1e4):
-            raise InputError(f"sigma must be a number in (0, 1e4], got {s!r}: weights drawn with "
-                             "a larger std make the throws unstable")
 
     def seeds(self) -> tuple[np.random.SeedSequence, list[np.random.SeedSequence]]:
         """(the noise match's seed, one seed per trial)."""
@@ -157,15 +151,18 @@ def _ray_trial(unit: tuple[ThrowConfig, ExploreConfig, int, float]) -> dict:
 
 
 def compare(task: ThrowTask | ThrowConfig | None = None, cfg: ExploreConfig | None = None, *,
-            ray: str | None | bool = False, progress: bool = False) -> dict:
+            ray=False, progress: bool = False) -> dict:
     """Learning curves (trials, iterations) of both explorers and the outcome spread at mu = 0
     (of trial 0). ``ray`` as for :func:`thrower.experiments.run_configs`: one task per trial,
-    the same numbers bit for bit."""
+    the same numbers bit for bit; a :class:`robokit.cluster.Backend` or any of its spellings)."""
+    from robokit import cluster
+
+    backend = cluster.Backend.of(ray)
     cfg = cfg or ExploreConfig()
     if not isinstance(task, ThrowTask):
         task = ThrowTask(task)
     s_act = matched_noise(task, cfg.sigma, np.random.default_rng(cfg.seeds()[0]))
-    if ray is False:
+    if not backend.ray:
         trials = range(cfg.trials)
         if progress:
             from tqdm import tqdm
@@ -173,13 +170,11 @@ def compare(task: ThrowTask | ThrowConfig | None = None, cfg: ExploreConfig | No
             trials = tqdm(trials, unit="trial", desc="exploration")
         parts = [explore_trial(task, cfg, t, s_act) for t in trials]
     else:
-        from robokit import cluster
-
         tc = dataclasses.replace(task.config, threads=1)
-        with cluster.session(None if ray is True else ray):
-            parts = cluster.map_ordered(_ray_trial, [(tc, cfg, t, s_act) for t in range(cfg.trials)],
-                                        desc="trials", progress=progress,
-                                        name=lambda u: f"exploration trial {u[2]}")
+        with backend.session():
+            parts = backend.map(_ray_trial, [(tc, cfg, t, s_act) for t in range(cfg.trials)],
+                                desc="trials", progress=progress,
+                                name=lambda u: f"exploration trial {u[2]}")
     curves = {k: np.stack([p["curves"][k] for p in parts]) for k in ("parameter", "action")}
     return {"curves": curves, "spread_at_start": parts[0]["spread_at_start"],
             "measurements": measure(task, cfg, s_act),

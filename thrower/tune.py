@@ -258,11 +258,12 @@ def run(cfg: TuneConfig, task: ThrowTask | ThrowConfig | None = None, *,
     from robokit import cluster
     from thrower.experiments import run_configs
 
-    if ray is False:
+    backend = cluster.Backend.of(ray)
+    if not backend.ray:
         raise InputError("thrower tune runs on Ray: give --ray (no value: a local Ray)")
     task_config = task.config if isinstance(task, ThrowTask) else (task or ThrowConfig())
     task_config = dataclasses.replace(task_config, threads=1)
-    with cluster.session(None if ray is True else ray) as s, _quiet_tune(log, verbose):
+    with backend.session() as s, _quiet_tune(log, verbose):
         from ray import tune
         from ray.tune.search import BasicVariantGenerator
 

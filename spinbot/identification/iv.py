@@ -19,7 +19,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from robokit.config import is_int
+from robokit.config import check_value
 from robokit.errors import InputError
 from spinbot.dataset import Dataset
 from spinbot.identification import covariance
@@ -120,8 +120,7 @@ def fit_iv(ds: Dataset, model: str | Sequence[str] = "rigid", *, iterations: int
     if not isinstance(ds, Dataset):
         raise InputError(f"fit_iv needs a spinbot Dataset, got {type(ds).__name__}")
     terms = parse_terms(model)
-    if not is_int(iterations) or iterations < 1:
-        raise InputError(f"IV iterations must be an integer >= 1, got {iterations!r}")
+    check_value("IV iterations", iterations, integer=True, low=1)
     if weights not in WEIGHTS or se not in covariance.SE_KINDS:
         raise InputError(f"weights must be one of {WEIGHTS}, se one of {covariance.SE_KINDS}")
     check_iv_terms(terms)
