@@ -12,18 +12,11 @@ FRACTION = 0.8
 
 
 def available_bytes() -> int:
-    """Memory available to new allocations now (Linux: MemAvailable), else physical memory."""
-    try:
-        with open("/proc/meminfo", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    try:
-        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (OSError, ValueError, AttributeError):
-        return 2**63 - 1
+    """Memory available to new allocations now (psutil: Linux's MemAvailable, and the
+    equivalent elsewhere)."""
+    import psutil
+
+    return int(psutil.virtual_memory().available)
 
 
 def fmt_bytes(n: float) -> str:
