@@ -82,13 +82,16 @@ def _one_run(line: str, output: str, delay: float, signum: int, folder: Path) ->
 
 
 def _interpreter_start_s() -> float:
-    """Seconds a bare ``python -c pass`` takes here (the best of three)."""
+    """A bound on the interpreter's own start-up here: twice the slowest of three bare
+    ``python -c pass``. Before the interpreter runs the first line of the project's code (it
+    still looks up the package), no program can answer a signal; on a loaded machine that
+    moment varies by tens of milliseconds, so the bound is generous."""
     times = []
     for _ in range(3):
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-c", "pass"], check=True)
         times.append(time.perf_counter() - t0)
-    return min(times)
+    return 2 * max(times)
 
 
 def test_signals_at_random_moments_are_one_line_and_leave_nothing(tmp_path):
