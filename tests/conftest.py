@@ -1,3 +1,4 @@
+import ast
 import os
 import subprocess
 import sys
@@ -157,3 +158,16 @@ def in_process(capsys):
         out = capsys.readouterr()
         return rc, out.out, out.err
     return run
+
+
+@pytest.fixture
+def loaded_after():
+    """``loaded_after(code, names)``: which of the top-level modules ``names`` a fresh
+    interpreter has loaded after running ``code`` (sorted), for "X is never imported" tests."""
+    def loaded(code: str, names) -> list[str]:
+        probe = (f"{code}\nimport sys\n"
+                 f"print(sorted({{m.split('.')[0] for m in sys.modules}} & {set(names)!r}))")
+        out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                             check=True, timeout=300)
+        return ast.literal_eval(out.stdout.strip().splitlines()[-1])
+    return loaded

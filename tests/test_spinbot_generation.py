@@ -145,15 +145,10 @@ def test_bounds_are_declared(kw, msg):
         GenerateConfig(**kw)
 
 
-def test_the_cpu_path_never_imports_warp():
-    import subprocess
-    import sys
-
-    code = ("import sys; from spinbot.generation import GenerateConfig, generate_dataset; "
-            "generate_dataset(GenerateConfig(samples=20)); "
-            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('warp', 'mujoco_warp')))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "[]"
+def test_the_cpu_path_never_imports_warp(loaded_after):
+    code = ("from spinbot.generation import GenerateConfig, generate_dataset; "
+            "generate_dataset(GenerateConfig(samples=20))")
+    assert loaded_after(code, ("warp", "mujoco_warp")) == []
 
 
 @pytest.mark.parametrize("sig,status", [("SIGINT", 130), ("SIGTERM", 143)])

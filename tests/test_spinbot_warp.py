@@ -26,7 +26,6 @@ def test_without_the_extra_one_line(monkeypatch, capsys):
 @pytest.fixture(scope="module")
 def pair():
     """The same 4 x 600 samples (fmax 2 Hz) from both backends."""
-    pytest.importorskip("mujoco_warp")
     cfg = GenerateConfig(samples=600, trajectories=4, seed=2, fmax=2.0)
     return generate_dataset(cfg), generate_dataset(dataclasses.replace(cfg, backend="warp"))
 
@@ -60,7 +59,6 @@ def test_warp_logs_obey_their_torques(pair):
 
 @pytest.mark.slow
 def test_bench_reports_the_warp_backend_apart():
-    pytest.importorskip("mujoco_warp")
     from spinbot import bench
 
     w = bench.run_warp(samples=20, trajectories=2, repeats=1)

@@ -35,23 +35,22 @@ def test_without_the_extra_it_says_so(monkeypatch):
     assert "\n" not in str(exc.value)
 
 
-def test_without_a_cuda_device_it_says_so():
-    pytest.importorskip("warp")
+def _no_cuda(monkeypatch):
+    """This machine as one without a CUDA device, whatever it has."""
     import warp as wp
 
-    if wp.get_cuda_device_count() > 0:
-        pytest.skip("this machine has a CUDA device")
+    monkeypatch.setattr(wp, "get_cuda_device_count", lambda: 0)
+
+
+def test_without_a_cuda_device_it_says_so(monkeypatch):
+    _no_cuda(monkeypatch)
     with pytest.raises(InputError, match="no CUDA device.*--warp-device cpu") as exc:
         ThrowTask(physics="fast", backend="warp").rewards(np.zeros((1, 10)))
     assert "\n" not in str(exc.value)
 
 
-def test_cli_refuses_in_one_line(in_process):
-    pytest.importorskip("warp")
-    import warp as wp
-
-    if wp.get_cuda_device_count() > 0:
-        pytest.skip("this machine has a CUDA device")
+def test_cli_refuses_in_one_line(in_process, monkeypatch):
+    _no_cuda(monkeypatch)
     rc, out, err = in_process("thrower", "rollout", "--backend", "warp", "--physics", "fast")
     assert rc == 2 and len(err.strip().splitlines()) == 1 and "CUDA" in err, err
 
@@ -66,7 +65,6 @@ def _homework_throws():
 @pytest.mark.slow
 @pytest.mark.parametrize("physics", ["fast", "accurate"])
 def test_warp_on_the_cpu_device_matches_the_cpu_backend(physics):
-    pytest.importorskip("mujoco_warp")
     th = _homework_throws()
     cpu = ThrowTask(physics=physics, threads=1).rollout(th)
     warp = ThrowTask(physics=physics, backend="warp", warp_device="cpu").rollout(th)
@@ -92,7 +90,6 @@ def test_warp_on_the_cpu_device_matches_the_cpu_backend(physics):
                    "0.8 mm for the homework's good throws, 1.5e-3 to 2.9e-3 of the reward; the "
                    "cause is open (not the controls' float32 rounding, not the solver tolerance)")
 def test_warp_rewards_within_1e_3_of_the_cpu_backend():
-    pytest.importorskip("mujoco_warp")
     th = _homework_throws()
     cpu = ThrowTask(threads=1).rollout(th)
     warp = ThrowTask(backend="warp", warp_device="cpu").rollout(th)
@@ -101,7 +98,6 @@ def test_warp_rewards_within_1e_3_of_the_cpu_backend():
 
 @pytest.mark.slow
 def test_bench_reports_warp_beside_the_cpu():
-    pytest.importorskip("mujoco_warp")
     from thrower import bench
 
     r = bench.run(ThrowTask(physics="fast", threads=1, warp_device="cpu"), batch=3, repeats=1,

@@ -159,15 +159,9 @@ def test_bad_frames(model, qpos, dt, match):
         viewer.play(model, qpos, dt)
 
 
-def test_robokit_viewer_imports_no_domain():
-    import subprocess
-    import sys
-
-    code = ("import sys, robokit.viewer; "
-            "print(sorted(m for m in ('spinbot', 'thrower', 'gridworld', 'robolearn', 'mujoco') "
-            "if m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "[]"
+def test_robokit_viewer_imports_no_domain(loaded_after):
+    names = ("spinbot", "thrower", "gridworld", "robolearn", "mujoco")
+    assert loaded_after("import robokit.viewer", names) == []
 
 
 @pytest.mark.parametrize("gl_value", ["bogus", "egl"])
