@@ -220,7 +220,7 @@ def generate_shards(out: str | os.PathLike, gen, shard_cfg: ShardConfig, *,
     """Generate a sharded dataset into folder ``out``; returns the manifest.
 
     ``mapper(fn, tasks)`` runs :func:`make_shard` on each :class:`ShardTask` and returns the
-    results in order (default: one after the other here; ``robokit.cluster.map_ordered`` for
+    results in order (default: one after the other here; ``robokit.cluster.Backend.mapper`` for
     Ray). Without ``shard_cfg.resume`` the folder must be new or empty; with it, the folder's
     manifest must describe the same dataset, and only missing shards are made. Everything is
     checked before anything is written; a fresh generation that is refused, or stopped before

@@ -189,12 +189,6 @@ def _stable(task, thetas) -> object:
     return r
 
 
-def _ray(a) -> str | None | bool:
-    """``--ray`` as the thrower library takes it until it takes a Backend (False: here; None:
-    a local Ray or RAY_ADDRESS; a string: that address)."""
-    return a.ray.address if a.ray.ray else False
-
-
 def _progress(a) -> bool:
     return hcli.progress_enabled(a.progress)
 
@@ -232,7 +226,7 @@ def _cmd_train(a) -> int:
 
     cfg, task = from_args(SearchConfig, a), _task_config(a)
     with run_folder(a.out, configs={"search": cfg, "task": task}, command=a.command_line) as tmp:
-        s = experiments.train(tmp, cfg, task, ray=_ray(a), progress=_progress(a))
+        s = experiments.train(tmp, cfg, task, ray=a.ray, progress=_progress(a))
     mp, ex = s["mean_policy"], s["exploratory"]
     print(f"{cfg.name}: final mean policy {_g(mp['return'])}{_ci(mp['ci95'])} (reference "
           f"physics), exploratory average {_g(ex['return'])}{_ci(ex['ci95'])}, diverged "
@@ -273,7 +267,7 @@ def _sweep(a, parts: Sequence[str]) -> int:
     with run_folder(a.out, configs={"sweep": sweep, "task": task,
                                     "parts": {"parts": list(parts)}}, command=a.command_line) as tmp:
         try:
-            doc = experiments.homework(tmp, task, sweep, parts=parts, ray=_ray(a),
+            doc = experiments.homework(tmp, task, sweep, parts=parts, ray=a.ray,
                                        progress=_progress(a))
         except experiments.SweepFailed as exc:  # the finished configurations are in the folder
             failure, doc = exc, exc.doc
@@ -297,7 +291,7 @@ def _cmd_explore(a) -> int:
 
     cfg, task = from_args(exploration.ExploreConfig, a), _task_config(a)
     with run_folder(a.out, configs={"explore": cfg, "task": task}, command=a.command_line) as tmp:
-        res = exploration.compare(task, cfg, ray=_ray(a), progress=_progress(a))
+        res = exploration.compare(task, cfg, ray=a.ray, progress=_progress(a))
         exploration.write(tmp, res)
     for name, c in res["curves"].items():
         print(f"  {name:<9} space: mean return {c[:, 0].mean():.4g} -> {c[:, -1].mean():.4g}")

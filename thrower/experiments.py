@@ -85,7 +85,7 @@ def _local(ray) -> bool:
     means "run here"."""
     from robokit import cluster
 
-    return ray is LOCAL or (isinstance(ray, cluster.Backend) and not ray.ray)
+    return not cluster.Backend.of(ray).ray
 
 
 def _map_trials(units: list[tuple[SearchConfig, int, ThrowConfig]], ray, progress: bool

@@ -86,8 +86,6 @@ def finish(qpos0: np.ndarray, qvel0: np.ndarray, qpos: np.ndarray, qvel: np.ndar
     return Simulation(qpos=qpos, qvel=qvel, unstable=(warnings > 0) | ~finite | huge)
 
 
-
-
 class CpuBackend:
     """Runs on ``mujoco.batch.Batch.rollout`` (all threads; bit-identical for any count)."""
 
