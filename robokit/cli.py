@@ -199,14 +199,24 @@ def launch(load: Callable[[], Callable[[], int]], prog: str) -> int:
 
 
 def _exit_status(status: int, prog: str) -> int:
-    """``status``, or 130 / 143 (one line) if a signal came while the command ended; signals
-    are then blocked until the process exits, so none is lost and none prints a traceback."""
+    """``status``, or 130 / 143 (one line) if a signal came while the command ended.
+
+    After that the exit status is decided and SIGINT / SIGTERM are ignored until the process
+    is gone: the interpreter's finalisation (a few tenths of a second with MuJoCo's and
+    BLAS's threads) resets Python's handlers to the default, and a signal then would kill the
+    process silently (status -15, no line). Blocking them is not enough: the mask is per
+    thread, and the other threads would take the signal."""
     signals.hold_startup()
+    both = {signal.SIGINT, signal.SIGTERM}
     with contextlib.suppress(AttributeError, ValueError, OSError):  # no pthread_sigmask
-        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
-        late = signal.sigpending() & {signal.SIGINT, signal.SIGTERM}
+        signal.pthread_sigmask(signal.SIG_BLOCK, both)
+        late = signal.sigpending() & both
         if late and signals.pending() is None:
             signals._pending.append(signal.SIGTERM if signal.SIGTERM in late else signal.SIGINT)
+    if threading.current_thread() is threading.main_thread():
+        for signum in both:  # SIG_IGN survives finalisation (Python resets only its own handlers)
+            with contextlib.suppress(ValueError, OSError):
+                signal.signal(signum, signal.SIG_IGN)
     signum = signals.discard()
     if signum is None:
         return status

@@ -1,5 +1,6 @@
 """robokit.cli: the error contract every command shares (statuses, one line, cleanup)."""
 
+import contextlib
 import errno
 import signal
 import subprocess
@@ -216,3 +217,22 @@ def test_raw_bytes_never_reach_the_terminal(capsys):
     status, lines = call(fail, capsys)
     assert status == EXIT_USER and len(lines) == 1
     assert lines[0].isprintable() and len(lines[0]) < 450
+
+
+def test_signals_during_the_interpreters_exit_do_not_kill_it_silently():
+    """After the exit status is decided, the interpreter's finalisation resets Python's
+    handlers to the default; with another thread alive (MuJoCo's, BLAS's), a SIGTERM then
+    killed the process with status -15 and no line. Now they are ignored: status 0."""
+    code = ("import atexit, signal, sys, threading, time\n"
+            "from robokit.cli import launch, run\n"
+            "threading.Thread(target=time.sleep, args=(60,), daemon=True).start()\n"
+            "atexit.register(lambda: print('exiting', flush=True))\n"
+            "sys.exit(launch(lambda: lambda: run(lambda argv: 0, [], 'thrower'), 'thrower'))")
+    for _ in range(5):
+        p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+        assert p.stdout.readline() == "exiting\n"
+        while p.poll() is None:  # signals all through the finalisation
+            with contextlib.suppress(ProcessLookupError):
+                p.send_signal(signal.SIGTERM)
+        assert (p.returncode, p.stderr.read()) == (0, "")
