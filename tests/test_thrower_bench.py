@@ -29,7 +29,8 @@ def test_unknown_bench_setting():
 
 
 @pytest.mark.parametrize("physics,substeps,steps", [("fast", [3], 99 * 3),
-                                                    ("accurate", [4, 2, 5], 99 * 6 + 4 * 5)])
+                                                    ("accurate", [4, 2, 5, 2, 1],
+                                                     46 * 6 + 4 * 5 + 49 * 3)])
 def test_bench_measures_the_same_physics(physics, substeps, steps):
     r = bench.run(ThrowTask(physics=physics, threads=1), bench.BenchConfig(batch=4, repeats=1))
     assert r["physics"] == physics and r["substeps"] == substeps

@@ -187,3 +187,24 @@ def test_module_entry_point(tmp_path):
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and json.loads(r.stdout)["measure"] == "final"
     assert r.stderr == ""
+
+
+def test_bench_convergence_prints_the_readme_table(thrower, monkeypatch):
+    """``thrower bench --convergence``: the table of models/thrower/README.md (here on two
+    settings and three throws), or its rows as JSON."""
+    from thrower import bench
+
+    monkeypatch.setattr(bench, "CONVERGENCE_SETTINGS", [{"physics": "fast"}, {"physics": "accurate"}])
+    small = {"mean policies": np.array([bench.MEAN_POLICIES["cmaes"]]),
+             "sigma=100": np.random.default_rng(0).normal(0, 100, (2, 10))}
+    monkeypatch.setattr(bench, "accuracy_throws", lambda: small)
+    rc, out, err = thrower("bench", "--convergence", "--batch", "4", "--repeats", "1")
+    assert rc == 0 and err == "", err
+    lines = out.strip().splitlines()
+    assert lines[0] == "| physics (substeps) | mean policies | sigma=100 | cost |"
+    assert lines[2].startswith("| fast (3) |") and lines[2].endswith("| 1.00x |")
+    assert lines[3].startswith("| accurate (4) |")
+    rc, out, _ = thrower("bench", "--convergence", "--batch", "4", "--repeats", "1", "--json")
+    rows = json.loads(out)
+    assert rc == 0 and [r["setting"] for r in rows] == bench.CONVERGENCE_SETTINGS
+    assert rows[1]["mean policies"]["position_mm"] < 2 < rows[0]["mean policies"]["position_mm"]

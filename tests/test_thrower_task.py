@@ -138,40 +138,84 @@ def test_default_physics_meets_the_accuracy(reference):
     assert np.abs(fast.effort[:2] / reference.effort[:2] - 1).min() > 0.1
 
 
+def _by_hand(task, model, sub, q_des, qd_des, start, stop, qpos0=None, qvel0=None):
+    """A plain mj_step loop: from the keyframe (or the state given) over control steps
+    start..stop at ``sub`` substeps, the PD's control held per step; samples (stop-start+1)."""
+    d = mujoco.MjData(model)
+    p, eq, rel = task.params, task._eq, task.config.release_step
+    qp, qv = [], []
+    mujoco.mj_resetDataKeyframe(model, d, task._key)
+    if qpos0 is not None:
+        d.qpos[:], d.qvel[:] = qpos0, qvel0
+    qp.append(d.qpos.copy())
+    qv.append(d.qvel.copy())
+    for k in range(start, stop):
+        d.ctrl[task._act] = p.kp * q_des[k] + p.kd * qd_des[k]
+        d.eq_active[eq] = k < rel
+        for _ in range(sub):
+            mujoco.mj_step(model, d)
+        qp.append(d.qpos.copy())
+        qv.append(d.qvel.copy())
+    return np.array(qp), np.array(qv)
+
+
 def test_accurate_scheme_by_hand():
-    """The default's trajectories are one plain MuJoCo run; its effort is the sum of |u|^2 of
-    the states Richardson-extrapolated from that run and one at 2 substeps; its landing point is
-    the closed-form flight from the release state of an RK4 run over the last control steps
-    before the release."""
+    """The default's trajectories are one plain MuJoCo run at 4 substeps. Its effort and landing
+    point come from: the states of that run and one at 2 substeps Richardson-extrapolated up to
+    4 control steps before the release; RK4 over those 4 steps from the extrapolated state; the
+    closed-form flight from RK4's release state; and after the release, the states of runs at 2
+    and 1 substeps from that release state, extrapolated. Rebuilt here with mj_step loops."""
     th = _throws()[:3]
     acc = ThrowTask(threads=1)
-    s = acc.legs[0].run.substeps
-    c = acc.legs[1].run.substeps
-    assert (s, c) == (4, 2)
-    fine = ThrowTask(physics="fast", substeps=s, threads=1).rollout(th)
-    coarse = ThrowTask(physics="fast", substeps=c, threads=1).rollout(th)
+    assert [(g.run.substeps, g.start, g.stop) for g in acc.legs] == [
+        (4, 0, 46), (2, 0, 46), (5, 46, 50), (2, 50, 99), (1, 50, 99)]
+    assert acc.legs[2].run.model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+    fine = ThrowTask(physics="fast", substeps=4, threads=1).rollout(th)
     r = acc.rollout(th)
     for k in ("q", "qd", "u", "ball_pos", "ball_vel", "state_qpos", "state_qvel"):
         np.testing.assert_array_equal(getattr(r, k), getattr(fine, k))
-    w = s / (s - c)
-    q, qd = w * fine.q + (1 - w) * coarse.q, w * fine.qd + (1 - w) * coarse.qd
-    p = acc.params
-    u = p.kp * (fine.q_des - q) + p.kd * (fine.qd_des - qd)
-    np.testing.assert_allclose(r.effort, np.sum(u**2, axis=(1, 2)), rtol=1e-10)
-    # the landing point: a parabola in the release state (x linear in time, z with -g/2)
-    win = acc.legs[2]
-    assert win.stop == acc.config.release_step
-    assert win.run.model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
-    qp = w * fine.state_qpos + (1 - w) * coarse.state_qpos
-    qv = w * fine.state_qvel + (1 - w) * coarse.state_qvel
-    qdes, qddes = acc.dmp.rollout(th)
-    sim = acc.simulate(qdes, qddes, leg=2, qpos0=qp[:, win.start], qvel0=qv[:, win.start])
-    p0 = sim.qpos[:, -1, [acc._ball_q, acc._ball_q + 2]]
-    v0 = sim.qvel[:, -1, [acc._ball_v, acc._ball_v + 2]]
-    t = (acc.dmp.steps - 1 - win.stop) * acc.dmp.dt
-    np.testing.assert_allclose(r.ball_final, p0 + v0 * t + 0.5 * np.array([0, -9.81]) * t**2,
-                               rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(acc.rewards(th), r.returns)  # without the trajectory run
+    q_des, qd_des = acc.dmp.rollout(th)
+    m, dt, p = acc.model, acc.dmp.dt, acc.params
+
+    def copy(sub, rk4=False):
+        c = ThrowTask(physics="fast", substeps=sub).model
+        if rk4:
+            c.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+        return c
+
+    quat = slice(acc._ball_q + 3, acc._ball_q + 7)
+    ball, effort = [], []
+    for i in range(len(th)):
+        a = _by_hand(acc, m, 4, q_des[i], qd_des[i], 0, 46)
+        b = _by_hand(acc, copy(2), 2, q_des[i], qd_des[i], 0, 46)
+        qp, qv = 2 * a[0] - b[0], 2 * a[1] - b[1]
+        qp[:, quat] /= np.linalg.norm(qp[:, quat], axis=-1, keepdims=True)
+        wp, wv = _by_hand(acc, copy(5, rk4=True), 5, q_des[i], qd_des[i], 46, 50, qp[-1], qv[-1])
+        c = _by_hand(acc, copy(2), 2, q_des[i], qd_des[i], 50, 99, wp[-1], wv[-1])
+        e = _by_hand(acc, copy(1), 1, q_des[i], qd_des[i], 50, 99, wp[-1], wv[-1])
+        qpos = np.concatenate([qp, wp[1:], (2 * c[0] - e[0])[1:]])
+        qvel = np.concatenate([qv, wv[1:], (2 * c[1] - e[1])[1:]])
+        u = (p.kp * (q_des[i] - qpos[:, acc._arm_q]) + p.kd * (qd_des[i] - qvel[:, acc._arm_v]))
+        effort.append(np.sum(u**2))
+        # the landing point: a parabola in the release state (x linear in time, z with -g/2)
+        t = (acc.dmp.steps - 1 - 50) * dt
+        p0 = wp[-1, [acc._ball_q, acc._ball_q + 2]]
+        v0 = wv[-1, [acc._ball_v, acc._ball_v + 2]]
+        ball.append(p0 + v0 * t + 0.5 * np.array([0, -9.81]) * t**2)
+    np.testing.assert_allclose(r.effort, effort, rtol=1e-9)
+    np.testing.assert_allclose(r.ball_final, ball, rtol=0, atol=1e-9)
     assert r.physics == "accurate" and fine.physics == "fast"
+
+
+def test_accurate_with_a_release_inside_the_window_or_at_the_end():
+    """Empty legs (the release before WINDOW steps, or at the last step) still score."""
+    th = _throws()[:2]
+    for rel in (2, 99):
+        r = ThrowTask(release_step=rel).rollout(th)
+        assert np.all(np.isfinite(r.reward)) and not r.unstable.any()
+        want = ThrowTask(physics="reference", release_step=rel).rollout(th)
+        assert np.linalg.norm(r.ball_final - want.ball_final, axis=1).max() < 5e-3
 
 
 # ---------------------------------------------------------------- the model is the truth

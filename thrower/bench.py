@@ -192,9 +192,43 @@ def accuracy_throws(seed: int = 0, near: int = 20, random: int = 100) -> dict[st
             "sigma=100": rng.normal(0, 100, (random, mus.shape[1]))}
 
 
+#: The settings of the convergence table in ``models/thrower/README.md`` (``thrower bench
+#: --convergence``): the fast physics at 3 to 12 substeps, the accurate scheme at 3 and 4, and
+#: one RK4 run at 4 and 6.
+CONVERGENCE_SETTINGS = [
+    {"physics": "fast"}, {"physics": "fast", "substeps": 4}, {"physics": "fast", "substeps": 6},
+    {"physics": "fast", "substeps": 12}, {"physics": "accurate", "substeps": 3},
+    {"physics": "accurate"}, {"physics": "fast", "substeps": 4, "integrator": "mjINT_RK4"},
+    {"physics": "fast", "substeps": 6, "integrator": "mjINT_RK4"},
+]
+
+
+def setting_label(kw: dict) -> str:
+    """'fast (3)', 'accurate (4)', 'RK4 (6)' for a convergence setting."""
+    from thrower.task import DEFAULT_SUBSTEPS
+
+    physics = kw.get("physics", "accurate")
+    sub = kw.get("substeps") or DEFAULT_SUBSTEPS.get(physics) or 4
+    name = "RK4" if kw.get("integrator") == "mjINT_RK4" else physics
+    return f"{name} ({sub})"
+
+
+def convergence_table(rows: list[dict]) -> str:
+    """The Markdown table of :func:`convergence`'s rows (landing error / reward error, cost)."""
+    groups = [k for k in rows[0] if isinstance(rows[0][k], dict) and "position_mm" in rows[0][k]]
+    lines = ["| physics (substeps) | " + " | ".join(groups) + " | cost |",
+             "| --- | " + " | ".join("---" for _ in groups) + " | --- |"]
+    for r in rows:
+        cells = [f"{r[g]['position_mm']:.2g} mm / {100 * r[g]['reward_rel']:.2g} %"
+                 for g in groups]
+        lines.append(f"| {setting_label(r['setting'])} | " + " | ".join(cells)
+                     + f" | {r['cost']:.2f}x |")
+    return "\n".join(lines)
+
+
 def convergence(settings: list[dict], *, groups: dict[str, np.ndarray] | None = None,
                 reference: dict | None = None, batch_for_cost: int = 1250, repeats: int = 3,
-                threads: int = 0) -> list[dict]:
+                threads: int = 0, progress: bool = False) -> list[dict]:
     """Max landing-point error [mm] and relative reward error per group of throws against
     ``reference`` (ThrowTask keywords; default ``physics='reference'``, RK4 at 32 substeps),
     and the cost of rewards() at ``batch_for_cost`` throws relative to the first setting (best
@@ -218,9 +252,18 @@ def convergence(settings: list[dict], *, groups: dict[str, np.ndarray] | None = 
     times = [np.inf] * len(tasks)
     for t in tasks:
         t.rewards(cost_th[:1])
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=repeats * len(tasks), unit="timing", desc="convergence")
     for _ in range(repeats):
         for i, t in enumerate(tasks):
             times[i] = min(times[i], _time(lambda t=t: t.rewards(cost_th)))
+            if bar is not None:
+                bar.update()
+    if bar is not None:
+        bar.close()
     rows = []
     for kw, t, dt in zip(settings, tasks, times, strict=True):
         r = t.rollout(th)

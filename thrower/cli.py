@@ -111,6 +111,12 @@ def _bench_options(p) -> None:
     p.add_argument("--warp", action="store_true",
                    help="also measure the MuJoCo Warp backend (the [gpu] extra; on --warp-device, "
                         "default the first CUDA device): throws/s, compile time apart")
+    p.add_argument("--convergence", action="store_true",
+                   help="instead, the convergence table of models/thrower/README.md: each "
+                        "physics setting's largest landing error [mm] and relative reward error "
+                        "against the reference (RK4, 32 substeps) on issue 17's groups of throws "
+                        "(310), and the cost of rewards() on --batch throws relative to fast "
+                        "(best of --repeats, interleaved; minutes); the task options are ignored")
 
 
 def _commands():
@@ -363,6 +369,11 @@ def _cmd_bench(a) -> int:
     from thrower import bench
     from thrower.task import ThrowTask
 
+    if a.convergence:
+        rows = bench.convergence(bench.CONVERGENCE_SETTINGS, batch_for_cost=a.batch,
+                                 repeats=a.repeats, progress=hcli.progress_enabled())
+        print(dumps(to_jsonable(rows)) if a.json else bench.convergence_table(rows))
+        return 0
     task = ThrowTask(_task_config(a))
     r = bench.run(task, batch=a.batch, repeats=a.repeats, render=a.render, warp=a.warp)
     if a.json:

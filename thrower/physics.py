@@ -9,12 +9,22 @@ Warp). The physics settings (``ThrowConfig.physics``) combine runs:
 - ``fast``: one implicitfast run at 3 substeps.
 - ``reference``: one RK4 run at 32 substeps, converged (it agrees with RK4 at 64 substeps to
   about 1e-5 mm and 1e-7 of the reward; ``models/thrower/README.md``).
-- ``accurate`` (the default), see :func:`accurate`: two implicitfast runs (s and s // 2
-  substeps) whose *states* are Richardson-extrapolated sample by sample (the effort is computed
-  from the extrapolated states: its error then falls from 5 % to 0.3 %), an RK4 run over the
-  last :data:`WINDOW` control steps before the release, started from the extrapolated state
-  (the weld's 10 ms dynamics decide the ball's release velocity, and a first-order integrator
-  does not resolve them), and the ball's free flight after the release in closed form.
+- ``accurate`` (the default): five runs, each a real MuJoCo simulation.
+
+  1. Up to the release window, two implicitfast runs (s and s // 2 substeps, :func:`accurate_pairs`)
+     whose *states* are Richardson-extrapolated sample by sample (the effort is computed from
+     the extrapolated states: its error then falls from 5 % to 0.3 %).
+  2. An RK4 run over the last :data:`WINDOW` control steps before the release, started from
+     the extrapolated state (the weld's 10 ms dynamics decide the ball's release velocity, and a
+     first-order integrator does not resolve them). The ball's free flight after the release is
+     in closed form from this run's release state.
+  3. From that release state to the end, a second extrapolated pair half as fine (s // 2 and
+     s // 4 substeps), for the effort of the arm after the release: the weld is off, the motion
+     is smooth, and 1 substep extrapolates well there.
+
+  The whole-motion run at s substeps that ``ThrowTask.rollout`` reports as the trajectories is
+  not part of it: ``rewards`` does not make it, ``rollout`` makes it and uses its first samples
+  for run 1 (the same numbers, bit for bit).
 """
 
 from __future__ import annotations
@@ -66,6 +76,13 @@ class Run:
 
     model: mujoco.MjModel
     substeps: int
+
+
+def accurate_pairs(substeps: int) -> tuple[tuple[int, int], tuple[int, int]]:
+    """``accurate``'s extrapolated pairs of substeps at ``substeps`` (>= 3): before the release
+    (s, max(2, s // 2)) and after it (max(2, s // 2), max(1, s // 4)); 4 gives (4, 2), (2, 1)."""
+    half = max(2, substeps // 2)
+    return (substeps, half), (half, max(1, substeps // 4))
 
 
 def rk4_copy(m: mujoco.MjModel, substeps: int, dt: float) -> mujoco.MjModel:

@@ -41,7 +41,7 @@ FAST_SUBSTEPS = 3
 """Substeps of ``physics='fast'``: one simulation at 0.01/3 s, the physics before issue 9."""
 DEFAULT_SUBSTEPS = {"fast": FAST_SUBSTEPS, "reference": ph.REFERENCE_SUBSTEPS}
 """Substeps where ``ThrowConfig.substeps`` is None; ``accurate``: the model's timestep (0.0025 s,
-4 substeps, and its partner at 2), chosen by measurement (``models/thrower/README.md``)."""
+4 substeps; its pairs (4, 2) and (2, 1)), chosen by measurement (``models/thrower/README.md``)."""
 
 
 @dataclass(frozen=True)
@@ -72,16 +72,18 @@ class ThrowConfig:
                                "target's height")
     physics: str = option(
         "accurate", choices=PHYSICS,
-        help="accurate: two implicitfast runs (the timestep and twice it) extrapolated state by "
-             "state, RK4 over the 40 ms before the release and the ball's flight in closed "
-             "form: within 2 mm and 1 percent of the reference at twice the cost of fast; fast: one "
-             "run at 3 substeps, about 3 cm off; reference: RK4 at 32 substeps, converged, "
-             "about 10x the cost")
+        help="accurate: implicitfast runs at the timestep and twice it extrapolated state by "
+             "state up to 40 ms before the release, RK4 over those 40 ms, the ball's flight in "
+             "closed form, and after the release a pair at twice and four times the timestep "
+             "for the arm: within 1 mm and 1 percent of the reference at about 1.9x the cost of "
+             "fast; fast: one run at 3 substeps, up to 8 cm off; reference: RK4 at 32 substeps, "
+             "converged, about 36x the cost of fast")
     substeps: int | None = option(None, help="physics steps per control step (the physics "
                                   "timestep is the DMP's dt / substeps); accurate also runs "
-                                  "max(2, substeps // 2) and needs >= 3",
-                                  default_text="accurate: the model's timestep, 4 (and 2); fast: 3; "
-                                               "reference: 32",
+                                  "max(2, substeps // 2), and after the release that and "
+                                  "max(1, substeps // 4); it needs >= 3",
+                                  default_text="accurate: the model's timestep, 4 (with 2, then 2 "
+                                               "and 1); fast: 3; reference: 32",
                                   integer=True, low=1, nullable=True)
     threads: int = option(0, help="rollout threads of the cpu backend (0: all CPUs)",
                           integer=True, low=0)
@@ -287,18 +289,36 @@ class ThrowTask:
         self._spec = int(mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_EQ_ACTIVE)
         self._floor = float(m.geom("floor").pos[2] + m.geom_size[m.geom("ball_geom").id][0])
         n, sub, rel = self.dmp.steps - 1, self.params.substeps, cfg.release_step
-        legs = [Leg(ph.Run(m, sub), 0, n)]
+        self.trajectory = Leg(ph.Run(m, sub), 0, n)
+        """The one real simulation at the task's timestep whose arrays :meth:`rollout` reports."""
+        legs = [self.trajectory]
         if cfg.physics == "accurate":
             if sub < 3:  # the model's own timestep (substeps None) is too coarse
                 raise InputError(_accurate_substeps_message(sub))
-            # the partner run: half the substeps, but never 1 (at 0.01 s the weld's time
-            # constant is clamped to two timesteps and the run is outside the smooth regime)
-            legs.append(Leg(ph.Run(ph.substeps_copy(m, max(2, sub // 2), self.dmp.dt),
-                                   max(2, sub // 2)), 0, n))
-            legs.append(Leg(ph.Run(ph.rk4_copy(m, ph.WINDOW_SUBSTEPS, self.dmp.dt),
-                                   ph.WINDOW_SUBSTEPS), max(0, rel - ph.WINDOW), rel))
+            legs = self._accurate_legs(m, sub, n, rel)
         self.legs = tuple(legs)
+        """The runs :meth:`rewards` makes, in order (``accurate``: :mod:`thrower.physics`)."""
         self._backend = None
+
+    def _accurate_legs(self, m: mujoco.MjModel, sub: int, n: int, rel: int) -> list[Leg]:
+        """``accurate``'s five runs: the extrapolated pair (sub and max(2, sub // 2) substeps)
+        up to the release window, the RK4 window, and a second pair (half as fine) from the
+        window's release state to the end, for the effort after the release. The partner is
+        never at 1 substep while the ball is held (at 0.01 s the weld's time constant is
+        clamped to two timesteps: outside the smooth regime); after the release the weld is
+        off and the arm alone is smooth, so there 1 substep extrapolates well."""
+        dt, start = self.dmp.dt, max(0, rel - ph.WINDOW)
+        copies: dict[int, mujoco.MjModel] = {sub: m}
+
+        def run(s: int) -> ph.Run:
+            if s not in copies:
+                copies[s] = ph.substeps_copy(m, s, dt)
+            return ph.Run(copies[s], s)
+
+        pre, post = ph.accurate_pairs(sub)
+        return [Leg(run(pre[0]), 0, start), Leg(run(pre[1]), 0, start),
+                Leg(ph.Run(ph.rk4_copy(m, ph.WINDOW_SUBSTEPS, dt), ph.WINDOW_SUBSTEPS), start, rel),
+                Leg(run(post[0]), rel, n), Leg(run(post[1]), rel, n)]
 
     @property
     def backend(self):
@@ -337,26 +357,31 @@ class ThrowTask:
         return self.config.release_step * self.dmp.dt
 
     # ------------------------------------------------------------------ simulation
-    def simulate(self, q_des: np.ndarray, qd_des: np.ndarray, *, leg: int = 0,
+    def simulate(self, q_des: np.ndarray, qd_des: np.ndarray, *, leg: int | None = None,
                  qpos0: np.ndarray | None = None, qvel0: np.ndarray | None = None
                  ) -> ph.Simulation:
-        """Roll out desired trajectories (B, steps, 2) in one real simulation: leg 0 at the
-        task's timestep, leg 1 (``accurate``) the Richardson partner, leg 2 the release window
-        (from ``qpos0``, ``qvel0`` at its first sample; default: the keyframe)."""
-        if not 0 <= leg < len(self.legs):
+        """Roll out desired trajectories (B, steps, 2) in one real simulation: by default the
+        :attr:`trajectory` run at the task's timestep over the whole motion, else run ``leg`` of
+        :attr:`legs` over its control steps (from ``qpos0``, ``qvel0`` at its first sample;
+        default: the keyframe)."""
+        if leg is not None and not (isinstance(leg, int) and 0 <= leg < len(self.legs)):
             raise InputError(f"physics {self.config.physics!r} runs {len(self.legs)} leg(s), "
-                             f"no leg {leg}")
-        par, g, m = self.params, self.legs[leg], self.model
+                             f"no leg {leg!r}")
+        par, m = self.params, self.model
+        g = self.trajectory if leg is None else self.legs[leg]
         b = q_des.shape[0]
+        if qpos0 is None:
+            qpos0 = np.broadcast_to(m.key_qpos[self._key], (b, m.nq))
+            qvel0 = np.broadcast_to(m.key_qvel[self._key], (b, m.nv))
+        qpos0, qvel0 = np.ascontiguousarray(qpos0, float), np.ascontiguousarray(qvel0, float)
+        if g.stop <= g.start:  # an empty leg (a release inside the window, or at the end)
+            return ph.Simulation(qpos=qpos0[:, None].copy(), qvel=qvel0[:, None].copy(),
+                                 unstable=np.zeros(b, bool))
         k = np.arange(g.start, g.stop)
         control = np.zeros((b, k.size, m.nu + m.neq))
         control[..., self._act] = par.kp * q_des[:, k] + par.kd * qd_des[:, k]  # held per step
         control[..., m.nu + self._eq] = k < self.config.release_step
-        if qpos0 is None:
-            qpos0 = np.broadcast_to(m.key_qpos[self._key], (b, m.nq))
-            qvel0 = np.broadcast_to(m.key_qvel[self._key], (b, m.nv))
-        return self.backend.run(g.run, self._key, control, np.ascontiguousarray(qpos0),
-                                np.ascontiguousarray(qvel0), self._spec)
+        return self.backend.run(g.run, self._key, control, qpos0, qvel0, self._spec)
 
     def _terms(self, qpos: np.ndarray, qvel: np.ndarray, q_des: np.ndarray,
                qd_des: np.ndarray) -> ph.Terms:
@@ -372,21 +397,38 @@ class ThrowTask:
                         ball_pos=qpos[..., self._ball_q + np.array([0, 2])],
                         ball_vel=qvel[..., self._ball_v + np.array([0, 2])])
 
-    def _converged(self, sim: ph.Simulation, q_des: np.ndarray, qd_des: np.ndarray
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``accurate``: the ball's trajectory (B, steps, 2), the effort (B,) and the unstable
-        flags from the three legs (see :mod:`thrower.physics`)."""
-        coarse = self.simulate(q_des, qd_des, leg=1)
-        s, c = self.legs[0].run.substeps, self.legs[1].run.substeps
-        qpos = ph.richardson(sim.qpos, coarse.qpos, s, c)
-        qvel = ph.richardson(sim.qvel, coarse.qvel, s, c)
+    def _extrapolated(self, fine: ph.Simulation, coarse: ph.Simulation, s: int, c: int
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """The Richardson-extrapolated states (qpos, qvel) of two runs from the same state."""
+        qpos = ph.richardson(fine.qpos, coarse.qpos, s, c)
+        qvel = ph.richardson(fine.qvel, coarse.qvel, s, c)
         quat = slice(self._ball_q + 3, self._ball_q + 7)
         with np.errstate(over="ignore", invalid="ignore"):
             qpos[..., quat] /= np.linalg.norm(qpos[..., quat], axis=-1, keepdims=True)
-        ext = self._terms(qpos, qvel, q_des, qd_des)
-        win = self.legs[2]
-        w = self.simulate(q_des, qd_des, leg=2, qpos0=qpos[:, win.start], qvel0=qvel[:, win.start])
-        rel = win.stop
+        return qpos, qvel
+
+    def _converged(self, q_des: np.ndarray, qd_des: np.ndarray,
+                   trajectory: ph.Simulation | None = None
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``accurate``: the ball's trajectory (B, steps, 2), the effort (B,) and the unstable
+        flags from the five legs (see :mod:`thrower.physics`). ``trajectory``: the whole-motion
+        run at the task's timestep, whose first samples are leg 0's (bit for bit), if made."""
+        legs = self.legs
+        start, rel = legs[2].start, legs[2].stop
+        if trajectory is not None:
+            fine = ph.Simulation(trajectory.qpos[:, : start + 1], trajectory.qvel[:, : start + 1],
+                                 trajectory.unstable)
+        else:
+            fine = self.simulate(q_des, qd_des, leg=0)
+        coarse = self.simulate(q_des, qd_des, leg=1)
+        qpos, qvel = self._extrapolated(fine, coarse, legs[0].run.substeps, legs[1].run.substeps)
+        w = self.simulate(q_des, qd_des, leg=2, qpos0=qpos[:, -1], qvel0=qvel[:, -1])
+        after = [self.simulate(q_des, qd_des, leg=i, qpos0=w.qpos[:, -1], qvel0=w.qvel[:, -1])
+                 for i in (3, 4)]
+        qpos2, qvel2 = self._extrapolated(*after, legs[3].run.substeps, legs[4].run.substeps)
+        ext = self._terms(np.concatenate([qpos, w.qpos[:, 1:], qpos2[:, 1:]], axis=1),
+                          np.concatenate([qvel, w.qvel[:, 1:], qvel2[:, 1:]], axis=1),
+                          q_des, qd_des)
         tail = np.arange(self.dmp.steps - rel) * self.dmp.dt
         fly = ph.flight(w.qpos[:, -1, self._ball_q + np.array([0, 2])],
                         w.qvel[:, -1, self._ball_v + np.array([0, 2])],
@@ -396,7 +438,8 @@ class ThrowTask:
         # reaches it keeps the extrapolated trajectory
         free = ~np.any(fly[..., 1] < self._floor, axis=1)
         ball[free, rel:] = fly[free]
-        return ball, ext.effort, sim.unstable | coarse.unstable | w.unstable
+        unstable = fine.unstable | coarse.unstable | w.unstable | after[0].unstable
+        return ball, ext.effort, unstable | after[1].unstable
 
     def rollout(self, thetas: np.ndarray) -> ThrowResult:
         """Everything about a batch of throws (B, n_weights) or one (n_weights,): see
@@ -418,11 +461,9 @@ class ThrowTask:
         t = self._terms(sim.qpos, sim.qvel, q_des, qd_des)
         ball, effort, unstable = t.ball_pos, t.effort, sim.unstable
         if len(self.legs) > 1:
-            ball, effort, unstable = self._converged(sim, q_des, qd_des)
-        dist = self._distance(ball)
-        with np.errstate(over="ignore", invalid="ignore"):
-            reward = -REWARD_DISTANCE_WEIGHT * dist**2 - REWARD_EFFORT_WEIGHT * effort
-        unstable = unstable | ~np.isfinite(reward)
+            ball, effort, unstable = self._converged(q_des, qd_des, sim)
+            unstable = unstable | sim.unstable
+        dist, reward, unstable = self._score(ball, effort, unstable)
         b = q_des.shape[0]
         return ThrowResult(
             time=np.broadcast_to(np.arange(self.dmp.steps) * self.dmp.dt, (b, self.dmp.steps)),
@@ -431,9 +472,25 @@ class ThrowTask:
             state_qpos=sim.qpos, state_qvel=sim.qvel, ball_final=ball[:, -1].copy(),
             effort=effort, physics=self.config.physics)
 
+    def _score(self, ball: np.ndarray, effort: np.ndarray, unstable: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        dist = self._distance(ball)
+        with np.errstate(over="ignore", invalid="ignore"):
+            reward = -REWARD_DISTANCE_WEIGHT * dist**2 - REWARD_EFFORT_WEIGHT * effort
+        return dist, reward, unstable | ~np.isfinite(reward)
+
     def rewards(self, thetas: np.ndarray) -> np.ndarray:
-        """R(theta) for (B, n_weights) weights -> (B,). Unstable simulations get -inf."""
-        return self.rollout(thetas).returns
+        """R(theta) for (B, n_weights) weights -> (B,). Unstable simulations get -inf.
+
+        The same numbers as ``rollout(thetas).returns`` (bit for bit), without the
+        whole-motion run that only the trajectory arrays need (``accurate``: only the legs)."""
+        thetas = self._check(thetas)
+        if len(self.legs) == 1:
+            return self.rollout(thetas).returns
+        q_des, qd_des = self.dmp.rollout(thetas)
+        ball, effort, unstable = self._converged(q_des, qd_des)
+        _, reward, unstable = self._score(ball, effort, unstable)
+        return np.where(unstable, -np.inf, reward)
 
     def _distance(self, ball_pos: np.ndarray) -> np.ndarray:
         return ph.distance(ball_pos, self.target, self.config.measure, self.config.release_step)
