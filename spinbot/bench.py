@@ -79,6 +79,9 @@ def run(config: BenchConfig | None = None, *, loop_samples: int = 20000, **kwarg
             pass
 
     bare, old = _bare(n, samples, threads), _old_physics(n, samples, threads)
+    # warm-up: the compiled kernels (spinbot.zoh, the trajectories) are built once per process
+    for _ in generate(GenerateConfig(samples=min(samples, 200), trajectories=1, threads=threads)):
+        pass
     rounds = []
     for _ in range(cfg.repeats):
         (tg, cg), (tb, cb), (to, _c) = _timed(gen), _timed(bare), _timed(old)
@@ -93,6 +96,7 @@ def run(config: BenchConfig | None = None, *, loop_samples: int = 20000, **kwarg
         "trajectories": n,
         "threads": threads or "all",
         "physics": "RK4, one step per 2 ms control period, digital PD with zero-order hold",
+        "native_hold": _native_hold(),
         "generate_samples_per_s": gen_rate,
         "bare_steps_per_s": bare_rate,
         "generate_over_bare": gen_rate / bare_rate,
@@ -109,6 +113,13 @@ def run(config: BenchConfig | None = None, *, loop_samples: int = 20000, **kwarg
     if cfg.warp:
         out["warp"] = run_warp(samples, cfg.warp_trajectories, cfg.repeats)
     return out
+
+
+def _native_hold() -> bool:
+    """Whether generation held the PD inside MuJoCo's step (spinbot.zoh) in this process."""
+    from spinbot import zoh
+
+    return zoh.available()
 
 
 def _bare(trajectories: int, samples: int, threads: int):
@@ -187,8 +198,10 @@ def run_warp(samples: int = 5000, trajectories: int = 4096, repeats: int = 3) ->
 
 def format_report(r: dict) -> str:
     """The lines ``spinbot bench`` prints for a :func:`run` result."""
+    hold = {True: "the PD's hold inside MuJoCo's step", False: "the PD's hold in Python "
+            "(spinbot.zoh unavailable)"}.get(r.get("native_hold"))
     out = [f"spinbot bench: {r['samples']} samples ({r['trajectories']} trajectories), "
-           f"threads {r['threads']}"]
+           f"threads {r['threads']}" + (f", {hold}" if hold else "")]
     for key, label, unit in (("generate_samples_per_s", "generate", "samples/s"),
                              ("bare_steps_per_s", "bare Batch.step", "steps/s"),
                              ("python_loop_samples_per_s", "Python loop", "samples/s")):

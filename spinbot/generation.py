@@ -137,7 +137,7 @@ def generate(config: GenerateConfig, progress: bool = False) -> Iterator[Dataset
             ids = np.arange(first, min(first + per_chunk, config.trajectories))
             exc = _subset(exc_all, ids)
             t_all = np.arange(config.samples) * dt
-            q0, qd0 = exc.evaluate(t_all[:1])
+            q0, qd0 = exc.evaluate(t_all[:1], dt)
             sim.reset(q0[:, 0], qd0[:, 0])
             b, n = len(ids), config.samples
             log = sim.buffers(b, n)
@@ -148,8 +148,9 @@ def generate(config: GenerateConfig, progress: bool = False) -> Iterator[Dataset
                 piece = {**log, **des} if whole else {
                     k: np.empty((b, len(t), 3)) for k in (*log, *des)}
 
-                def desired(lo, hi, t=t, exc=exc):  # evaluated by each simulation thread
-                    return _subset(exc, np.arange(lo, hi)).evaluate(t)
+                def desired(lo, hi, t=t, exc=exc, piece=piece):  # by each simulation thread
+                    return _subset(exc, np.arange(lo, hi)).evaluate(
+                        t, dt, out=(piece["q_des"][lo:hi], piece["qd_des"][lo:hi]))
                 try:
                     sim.run(desired, out=piece, batch=b, samples=len(t))
                 except Unstable as exc_:

@@ -30,6 +30,7 @@ from mujoco import batch as mjbatch
 from robokit.config import check_value
 from robokit.errors import InputError
 from robokit.mujoco_warnings import mujoco_warnings_counted
+from spinbot import zoh
 from spinbot.controller import PDController
 from spinbot.model import JOINTS, read_params
 
@@ -74,7 +75,8 @@ class Simulator:
     to about ``STEP_WORK`` RK4 steps.
     """
 
-    def __init__(self, model: mujoco.MjModel, nsim: int, threads: int = 0, substeps: int = 1):
+    def __init__(self, model: mujoco.MjModel, nsim: int, threads: int = 0, substeps: int = 1,
+                 native: bool = True):
         check_value("substeps", substeps, integer=True, low=1)
         check_value("nsim", nsim, integer=True, low=1)
         check_value("threads", threads, integer=True, low=0)
@@ -83,6 +85,10 @@ class Simulator:
         model = copy.copy(model)
         model.opt.timestep = self.period / substeps
         self.substeps = int(substeps)
+        #: the held PD inside MuJoCo's step (spinbot.zoh) where it can be: the model has the
+        #: userdata rows and the callback is available; else Python holds it period by period
+        #: (the same numbers, bit for bit)
+        self.native = bool(native) and model.nuserdata == zoh.NUSERDATA
         if self.params.friction == (0.0, 0.0, 0.0):
             # no frictionloss: the only constraints would be joint limits, which the
             # trajectories keep clear of (checked after each run); skipping the constraint
@@ -145,16 +151,18 @@ class Simulator:
             raise InputError(f"{b} trajectories for a simulator of {self.nsim}")
         out = self.buffers(b, n) if out is None else out
         parts = list(self._parts(b))
-        with mujoco_warnings_counted():  # instability is detected below, not printed
+        # instability is detected below, not printed
+        with mujoco_warnings_counted(), zoh.installed() as native:
+            group = self._native_group if native and self.native else self._group
             if len(parts) == 1:
-                failed = self._group(*parts[0], desired, out, None)
+                failed = group(*parts[0], desired, out, None)
             else:
-                failed = self._threads(parts, desired, out)
+                failed = self._threads(parts, desired, out, group)
         if failed is not None:
             raise failed
         return out
 
-    def _threads(self, parts, desired, out) -> Unstable | None:
+    def _threads(self, parts, desired, out, group) -> Unstable | None:
         """Every group in its own thread; the first failure (by sample, row).
 
         The calling thread waits interruptibly: on Ctrl-C or SIGTERM (an exception raised
@@ -163,7 +171,7 @@ class Simulator:
         stop = threading.Event()
         pool = ThreadPoolExecutor(len(parts))
         try:
-            futures = [pool.submit(self._group, *p, desired, out, stop) for p in parts]
+            futures = [pool.submit(group, *p, desired, out, stop) for p in parts]
             errors = [f.result() for f in futures]
         finally:
             stop.set()
@@ -179,8 +187,7 @@ class Simulator:
         joint accelerations."""
         q_des, qd_des = desired(lo, lo + b)
         rows = slice(lo, lo + b)
-        if "q_des" in out:
-            out["q_des"][rows], out["qd_des"][rows] = q_des, qd_des
+        _record_desired(out, rows, q_des, qd_des)
         ff = self.controller.feedforward(q_des, qd_des)
         n = ff.shape[1]
         lx, lacc = np.empty((b, n, 6)), np.empty((b, n, 3))
@@ -234,6 +241,94 @@ class Simulator:
             lacc[:, k] = sens[:, acc]
             for m in rest:
                 step(ids=ids, nstep=m)
+        return self._check_run(batch, b, n, time, t0)
+
+    def _native_group(self, batch, lo: int, b: int, desired, out: dict[str, np.ndarray],
+                      stop: threading.Event | None) -> Unstable | None:
+        """As :meth:`_group`, with the held PD inside MuJoCo's step (:mod:`spinbot.zoh`): one
+        ``Batch.rollout`` per ``STEP_WORK`` physics steps, its inputs the law's userdata rows;
+        each call's samples are logged at once (state, the torque recomputed by the law's
+        operations, so bit-identical to the applied one, its check and the joint
+        accelerations) while they are in the cache."""
+        q_des, qd_des = desired(lo, lo + b)
+        rows = slice(lo, lo + b)
+        _record_desired(out, rows, q_des, qd_des)
+        n, sub = q_des.shape[1], self.substeps
+        q, qd, qdd, u = (out[k][rows] for k in ("q", "qd", "qdd", "u"))
+        ids = None if b == batch.nsim else np.arange(b)
+        state = batch.state[:b]
+        x, time = state[:, self._x], state[:, 0]
+        acc, kp, kd = self._acc, self.controller.kp, self.controller.kd
+        g, kernels = self.controller.g_comp, _log_kernels()
+        per_call = max(1, STEP_WORK // (b * sub))  # control periods per call
+        st = mujoco.mjtState
+        record = (int(st.mjSTATE_TIME | st.mjSTATE_QPOS | st.mjSTATE_QVEL), "sensordata")
+        h = self.period / sub
+        # buffers reused by every call (no fresh pages): the inputs' constant columns are
+        # written once, and a shorter last call views the first rows
+        most = min(n, per_call) * sub
+        inputs = zoh.rows(np.zeros((b, most // sub, 3)), kp, kd, sub).ravel()
+        bufs = {record[0]: np.empty(b * most * 7),
+                "sensordata": np.empty(b * most * batch.model.nsensordata)}
+        for k0 in range(0, n, per_call):
+            if stop is not None and stop.is_set():
+                return None
+            k1 = min(n, k0 + per_call)
+            k = (k1 - k0) * sub
+            qc, qdc, uc = q[:, k0:k1], qd[:, k0:k1], u[:, k0:k1]
+            qc[:, 0], qdc[:, 0] = x[:, :3], x[:, 3:]  # the period's start, before the call
+            t0 = time.copy()
+            control = inputs[: b * k * zoh.NUSERDATA].reshape(b, k // sub, sub, zoh.NUSERDATA)
+            qdc_des, qddc_des = q_des[:, k0:k1], qd_des[:, k0:k1]
+            kernels.inputs(qdc_des, qddc_des, kp, kd, g, control)
+            rec = batch.rollout(k, control=control.reshape(b, k, zoh.NUSERDATA),
+                                control_spec=zoh.SPEC, record=record, ids=ids,
+                                out={key: v[: b * k * (v.size // (b * most))].reshape(b, k, -1)
+                                     for key, v in bufs.items()})
+            states, sens = rec[record[0]], rec["sensordata"]
+            # the log of the call's samples: states, the law's torque, the joint accelerations
+            # from the sensors of each period's first step (they describe the step's start)
+            nbad = kernels.log(states, sens, acc.start, sub, qdc_des, qddc_des, kp, kd, g,
+                               self._gravity, qc, qdc, uc, qdd[:, k0:k1])
+            failed = self._first_failure(batch, states, uc if nbad else None, t0, h, sub, k0)
+            if failed is not None:
+                failed.row += lo
+                return failed
+        return None
+
+    def _first_failure(self, batch, states: np.ndarray, u: np.ndarray, t0: np.ndarray,
+                       h: float, sub: int, k0: int) -> Unstable | None:
+        """The earliest failure (by sample, then row) of one rollout call: a torque MuJoCo
+        refuses, a simulation that stopped (its warnings rose: its records repeat) or that
+        MuJoCo reset (its clock restarted): the first step whose time is not the schedule's."""
+        found = []
+        bad = None if u is None else ~(np.abs(u) <= MJ_MAXVAL)  # NaN too: MuJoCo zeroes it
+        if bad is not None and bad.any():
+            per = bad.any(axis=2)
+            k = int(np.flatnonzero(per.any(axis=0))[0])
+            row = int(np.flatnonzero(per[:, k])[0])
+            j = int(np.flatnonzero(bad[row, k])[0])
+            found.append((k0 + k, row, j, f"torque {u[row, k, j]:.3g}"))
+        steps = np.arange(1, states.shape[1] + 1)
+        off = np.abs(states[..., 0] - t0[:, None] - steps * h) > 0.5 * h
+        if off.any():
+            first = np.where(off.any(axis=1), np.argmax(off, axis=1), states.shape[1])
+            row = int(np.argmin(first))
+            j = int(first[row])
+            stopped = j > 0 and states[row, j, 0] == states[row, j - 1, 0]
+            j -= stopped  # a stop repeats the record of the step that warned
+            what = batch.error(row) or ("MuJoCo stopped the simulation (a warning)" if stopped
+                                        else "MuJoCo reset the simulation (huge velocity or "
+                                             "acceleration)")
+            found.append((k0 + j // sub, row, 0, what))
+        if not found:
+            return None
+        k, row, j, what = min(found, key=lambda f: (f[0], f[1]))
+        return Unstable(row, k, j, what)
+
+    def _check_run(self, batch, b: int, n: int, time: np.ndarray, t0: np.ndarray
+                   ) -> Unstable | None:
+        """The first simulation MuJoCo stopped (warnings) or reset (its clock restarted)."""
         status = np.asarray(batch.status)[:b]
         if np.any(status != 0):
             bad = int(np.flatnonzero(status)[0])
@@ -245,6 +340,92 @@ class Simulator:
             k = int(np.clip(n - 1 - round(float(time[row]) / self.period), 0, n - 1))
             return Unstable(row, k, 0, "MuJoCo reset the simulation (huge velocity or acceleration)")
         return None
+
+
+def _inputs(q_des, qd_des, kp, kd, g, control):  # pragma: no cover - compiled by numba
+    """The rollout's inputs (B, m, sub, NUSERDATA): the feedforward kp q_des + kd qd_des + g
+    (PDController.feedforward's operations) at every physics step of each period."""
+    for i in range(control.shape[0]):
+        for p in range(control.shape[1]):
+            for j in range(3):
+                f = kp[j] * q_des[i, p, j]
+                f += kd[j] * qd_des[i, p, j]
+                f += g[j]
+                for s in range(control.shape[2]):
+                    control[i, p, s, 1 + j] = f
+
+
+def _log(states, sens, acc0, sub, q_des, qd_des, kp, kd, g, gravity, q, qd, u, qdd
+         ):  # pragma: no cover - compiled by numba
+    """One rollout call's log, sample by sample: the state at each period's start (the
+    first sample is already in q, qd: the state before the call), the torque of the law
+    (ff - (kp q + kd qd): the applied operations, so bit-identical), and the joint
+    accelerations from E's accelerometer (:func:`joint_accelerations`' operations). Returns
+    the number of torques MuJoCo would refuse (|u| > MJ_MAXVAL or NaN)."""
+    nbad = 0
+    for i in range(q.shape[0]):
+        for p in range(q.shape[1]):
+            if p > 0:
+                for j in range(3):
+                    q[i, p, j] = states[i, p * sub - 1, 1 + j]
+                    qd[i, p, j] = states[i, p * sub - 1, 4 + j]
+            for j in range(3):
+                f = kp[j] * q_des[i, p, j]
+                f += kd[j] * qd_des[i, p, j]
+                f += g[j]
+                fb = kp[j] * q[i, p, j]
+                fb += kd[j] * qd[i, p, j]
+                v = f - fb
+                u[i, p, j] = v
+                if not abs(v) <= MJ_MAXVAL:
+                    nbad += 1
+            a0 = sens[i, p * sub, acc0] + gravity[0]
+            a1 = sens[i, p * sub, acc0 + 1] + gravity[1]
+            a2 = sens[i, p * sub, acc0 + 2] + gravity[2]
+            c, s = np.cos(q[i, p, 1]), np.sin(q[i, p, 1])
+            a_r = a0 * c
+            a_r += a1 * s
+            a_t = a1 * c
+            a_t -= a0 * s
+            w = qd[i, p, 1]
+            a_t -= 2.0 * qd[i, p, 2] * w
+            a_t /= q[i, p, 2]
+            a_r += q[i, p, 2] * w * w
+            qdd[i, p, 0] = a2
+            qdd[i, p, 1] = a_t
+            qdd[i, p, 2] = a_r
+    return nbad
+
+
+class _Kernels:
+    def __init__(self, inputs, log):
+        self.inputs, self.log = inputs, log
+
+
+_kernels: list = []
+
+
+def _log_kernels() -> _Kernels:
+    """:func:`_inputs` and :func:`_log` compiled (numba, nogil: the groups' threads run
+    them in parallel); the native path needs numba already (spinbot.zoh)."""
+    if not _kernels:
+        import numba
+
+        jit = numba.njit(nogil=True, cache=False, error_model="numpy")
+        _kernels.append(_Kernels(jit(_inputs), jit(_log)))
+    return _kernels[0]
+
+
+def _record_desired(out: dict[str, np.ndarray], rows: slice, q_des: np.ndarray,
+                    qd_des: np.ndarray) -> None:
+    """The desired trajectory into ``out`` if it records it (and does not hold it already)."""
+    if "q_des" not in out:
+        return
+    for key, v in (("q_des", q_des), ("qd_des", qd_des)):
+        dst = out[key][rows]
+        if not (dst.__array_interface__["data"][0] == v.__array_interface__["data"][0]
+                and dst.strides == v.strides and dst.shape == v.shape):
+            dst[...] = v
 
 
 def joint_accelerations(q: np.ndarray, qd: np.ndarray, acc: np.ndarray,

@@ -35,13 +35,52 @@ class Excitation:
     def batch(self) -> int:
         return self.amp.shape[0]
 
-    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def evaluate(self, t: np.ndarray, period: float | None = None,
+                 out: tuple[np.ndarray, np.ndarray] | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
         """Desired (q, qd), each (batch, len(t), 3), at times t [s].
 
-        Phases are reduced to one cycle in float64 and the sines taken in float32 (SIMD,
-        ~30x faster than float64 sines); a desired trajectory needs no more than ~1e-7.
+        With ``period`` [s] and t consecutive samples k * period (a log's samples), the
+        constant-frequency families are summed by :func:`_rotations` (compiled; each sinusoid
+        advanced by a rotation per sample from its exact phase at every :data:`ANCHOR`-th
+        sample: float64, within 1e-11 of the float64 closed form over 1000 s, and the same
+        numbers for any split of the samples into pieces). Otherwise (the chirp, other times,
+        or without numba) phases are reduced to one cycle in float64 and the sines taken in
+        float32 (SIMD, ~30x faster than float64 sines); a desired trajectory needs no more than
+        ~1e-7. ``out``: two float64 (batch, len(t), 3) arrays to write (q, qd) into.
         """
-        t = np.asarray(t, dtype=float)[None, :, None]  # (1, n, 1)
+        t = np.asarray(t, dtype=float)
+        first = _first_sample(t, period) if self.family != "chirp" else None
+        fn = _rotations_kernel() if first is not None else None
+        if fn is None:
+            q, qd = self._numpy(t)
+            if out is None:
+                return q, qd
+            out[0][...], out[1][...] = q, qd
+            return out
+        shape = (self.batch, t.size, 3)
+        if out is None:
+            s, sd = np.zeros(shape), np.zeros(shape)
+        else:
+            s, sd = out
+            s[...] = 0.0
+            sd[...] = 0.0
+        fn(first, t.size, float(period), self.amp, self.freq, self.phase, s, sd, ANCHOR)
+        return self._scaled(s, sd)
+
+    def _scaled(self, s: np.ndarray, sd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """center + half s, half sd (in place), after the random family's tanh limit."""
+        if self.family == "random":  # soft-limit a random signal
+            th = np.tanh(s)
+            sd *= 1.0 - th**2
+            s[...] = th
+        s *= self.half
+        s += self.center
+        sd *= self.half
+        return s, sd
+
+    def _numpy(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        t = t[None, :, None]  # (1, n, 1)
         shape = (self.batch, t.shape[1], 3)
         s = np.zeros(shape, np.float32)
         sd = np.zeros(shape, np.float32)
@@ -66,11 +105,63 @@ class Excitation:
             ang *= two_pi
             s += np.multiply(amp, np.sin(ang, out=trig), out=trig)
             sd += np.multiply(amp * rate, np.cos(ang, out=trig), out=trig)
-        s, sd = s.astype(float), sd.astype(float)
-        if self.family == "random":  # soft-limit a random signal
-            th = np.tanh(s)
-            s, sd = th, (1.0 - th**2) * sd
-        return self.center + self.half * s, self.half * sd
+        return self._scaled(s.astype(float), sd.astype(float))
+
+
+ANCHOR = 256
+"""Samples between two exact phases in :func:`_rotations`."""
+
+
+def _first_sample(t: np.ndarray, period: float | None) -> int | None:
+    """k0 if ``t`` is exactly the samples (k0 + i) * period, i = 0, 1, ..., else None."""
+    if period is None or not (np.isfinite(period) and period > 0) or t.ndim != 1 or not t.size:
+        return None
+    if not np.all(np.isfinite(t)) or t[0] < 0 or t[-1] / period > 2**52:
+        return None
+    k0 = int(round(t[0] / period))
+    k = np.arange(k0, k0 + t.size, dtype=float)
+    return k0 if np.array_equal(k * period, t) else None
+
+
+def _rotations(k0, n, period, amp, freq, phase, s, sd, anchor):  # pragma: no cover - numba
+    """s += sum_k a sin(2 pi (f t + phase / 2 pi)), sd += its derivative, at the samples
+    t = (k0 + i) period, i < n: each sinusoid's (cos, sin) set to its exact value (the phase
+    reduced to one cycle in float64) at every sample index that is a multiple of ``anchor``
+    and advanced by a rotation of 2 pi f period per sample in between."""
+    two_pi = 2.0 * np.pi
+    start = (k0 // anchor) * anchor
+    for b in range(amp.shape[0]):
+        for j in range(amp.shape[1]):
+            for k in range(amp.shape[2]):
+                a, f, cyc0 = amp[b, j, k], freq[b, j, k], phase[b, j, k] / two_pi
+                aw = a * two_pi * f
+                cr, sr = np.cos(two_pi * f * period), np.sin(two_pi * f * period)
+                c = sn = 0.0
+                for i in range(start, k0 + n):
+                    if i % anchor == 0:
+                        cyc = f * (i * period) + cyc0
+                        cyc -= np.floor(cyc)
+                        c, sn = np.cos(two_pi * cyc), np.sin(two_pi * cyc)
+                    if i >= k0:
+                        s[b, i - k0, j] += a * sn
+                        sd[b, i - k0, j] += aw * c
+                    c, sn = c * cr - sn * sr, sn * cr + c * sr
+
+
+_kernel: list = []
+
+
+def _rotations_kernel():
+    """:func:`_rotations` compiled (numba, nogil: the simulation threads evaluate in
+    parallel), or None without numba."""
+    if not _kernel:
+        try:
+            import numba
+        except ImportError:
+            _kernel.append(None)
+        else:
+            _kernel.append(numba.njit(nogil=True, cache=False)(_rotations))
+    return _kernel[0]
 
 
 def make_excitation(

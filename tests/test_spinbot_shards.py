@@ -70,7 +70,9 @@ def test_streamed_identification_equals_in_memory_fit(made):
         assert test_files == ["shard-00002.parquet"]
         held = ds.traj >= 3
         ref_train = identify.fit(ds.select(~held), model, coulomb_deadband=deadband)
-        np.testing.assert_allclose(train.theta, ref_train.theta, rtol=1e-10)
+        # summed in another order: a parameter near zero (a friction term of 1e-4) differs
+        # at 1e-14 absolute, not relative
+        np.testing.assert_allclose(train.theta, ref_train.theta, rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(test_rmse, identify.evaluate(ref_train, ds.select(held)),
                                    rtol=1e-9)
     _, _, _, named = streaming.fit_shards(out, IdentifyConfig(), test="0,shard-00001")

@@ -28,6 +28,6 @@ def test_recorded_desired_is_the_excitation():
     m = build_model(scene=False)
     exc = make_excitation(cfg.trajectory, 2, 500 * 0.002, trajectory_limits(m, cfg.margin),
                           np.random.default_rng(0), fmax=cfg.fmax)
-    q, qd = exc.evaluate(ds.t[:500])
+    q, qd = exc.evaluate(ds.t[:500], 0.002)  # the log's samples
     np.testing.assert_array_equal(ds.q_des.reshape(2, 500, 3), q)
     np.testing.assert_array_equal(ds.qd_des.reshape(2, 500, 3), qd)

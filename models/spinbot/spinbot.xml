@@ -32,6 +32,11 @@
        to within 1e-10 m of a 10x finer run (README.md, "Convergence"). -->
   <option timestep="0.002" integrator="RK4" gravity="0 0 -9.81"/>
 
+  <!-- userdata: the inputs of the digital PD's zero-order hold inside the step
+       (spinbot/zoh.py): a flag, the feedforward, kp and kd per joint; zero and unused
+       otherwise -->
+  <size nuserdata="10"/>
+
   <custom>
     <!-- gains of the 500 Hz digital PD; stable and damped over the whole q3 range: at
          q3 = 0.1 m, kd2 T / (m2 q3^2) = 0.93 < 1 (README.md, "Controller") -->
