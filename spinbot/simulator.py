@@ -1,10 +1,12 @@
 """Batched physics of the Spinbot under its digital controller, logged at the control rate.
 
 Each control period the controller (:mod:`spinbot.controller`) computes the torque from the
-sampled state of every simulation at once (numpy, batch first), and ``mujoco.batch`` advances
-all simulations by one period under that held torque (C threads, one RK4 step, or ``substeps``
-finer steps for convergence studies). The Python work is per control period and batched over
-the simulations, never per simulation.
+sampled state and holds it while MuJoCo advances the period (one RK4 step, or ``substeps``
+finer steps for convergence studies). By default the hold runs inside MuJoCo's step
+(:mod:`spinbot.zoh`, a native ``mjcb_control``): one ``Batch.rollout`` call advances a group of
+simulations by many periods, and compiled kernels write its log. Where that callback cannot be
+installed, Python holds the torque instead, one ``Batch.step`` call per period batched over the
+simulations; the two give the same numbers, bit for bit.
 
 Each logged sample k holds, at t_k = k T: the state (q, qd), the torque u_k that acted from
 t_k on, and the acceleration qdd that happened at t_k, from the ``mj_forward`` that starts the
@@ -65,14 +67,14 @@ class Simulator:
     trajectories run in pieces. ``substeps`` splits each period into that many RK4 steps
     (the held torque is the same): 1 is converged (see models/spinbot/README.md).
 
-    One ``mujoco.batch.Batch`` on ``threads`` C threads steps every simulation; the calling
-    thread computes the held torque of the whole batch in between (a few numpy operations per
-    control period, whatever the batch size). Everything that can wait is done once per run,
-    over the whole log: the logged torque (the same float operations as the applied one, so
-    bit-identical to it), its check, the joint accelerations. Every simulation's numbers are
-    computed element by element, so results are bit-identical for any thread count and batch
-    split, and a signal (Ctrl-C, SIGTERM) is handled between two MuJoCo calls, each bounded
-    to about ``STEP_WORK`` RK4 steps.
+    The simulations are split into one group per thread, each a ``mujoco.batch.Batch`` run by
+    its own Python thread (MuJoCo releases the GIL). ``native`` (default): the held PD inside
+    MuJoCo's step (:meth:`_native_group`), else, or when the callback cannot be installed, the
+    PD held by Python period by period (:meth:`_group`). The logged torque is computed by the
+    same float operations as the applied one, so it is bit-identical to it. Every simulation's
+    numbers are computed element by element, so results are bit-identical for any thread
+    count and batch split, and a signal (Ctrl-C, SIGTERM) is handled between two MuJoCo
+    calls, each bounded to about ``STEP_WORK`` RK4 steps.
     """
 
     def __init__(self, model: mujoco.MjModel, nsim: int, threads: int = 0, substeps: int = 1,
