@@ -98,6 +98,12 @@ def finish(qpos0: np.ndarray, qvel0: np.ndarray, qpos: np.ndarray, qvel: np.ndar
     """A Simulation from the recorded physics steps (B, n * sub, .) and the initial state."""
     qpos = np.concatenate([qpos0[:, None], qpos[:, sub - 1 :: sub]], axis=1)
     qvel = np.concatenate([qvel0[:, None], qvel[:, sub - 1 :: sub]], axis=1)
+    return sampled(qpos, qvel, warnings)
+
+
+def sampled(qpos: np.ndarray, qvel: np.ndarray, warnings: np.ndarray) -> Simulation:
+    """A Simulation from the states at the control samples (B, n + 1, .), flagging MuJoCo's
+    warnings, non-finite and runaway states."""
     finite = np.all(np.isfinite(qpos), axis=(1, 2)) & np.all(np.isfinite(qvel), axis=(1, 2))
     huge = np.any(np.abs(qvel) > 1e6, axis=(1, 2))
     return Simulation(qpos=qpos, qvel=qvel, unstable=(warnings > 0) | ~finite | huge)
@@ -124,11 +130,17 @@ class CpuBackend:
         if batch is None or batch.nsim < b:
             batch = mjbatch.Batch(m, nsim=max(b, 1), nthread=self.threads)
             self._batches[id(m)] = batch
-        qpos = np.empty((b, n * sub, m.nq))
-        qvel = np.empty((b, n * sub, m.nv))
+        # the states at the control samples; every physics step is recorded into one chunk's
+        # buffers, reused (no fresh pages per call), and sampled from there
+        qpos = np.empty((b, n + 1, m.nq))
+        qvel = np.empty((b, n + 1, m.nv))
+        qpos[:, 0], qvel[:, 0] = qpos0, qvel0
+        rec_q = np.empty((min(b, CHUNK), n * sub, m.nq))
+        rec_v = np.empty((min(b, CHUNK), n * sub, m.nv))
         warn = np.zeros(b)
         for lo in range(0, b, CHUNK):  # Python between chunks: signals stay live
-            ids = np.arange(lo, min(b, lo + CHUNK))
+            hi = min(b, lo + CHUNK)
+            ids = np.arange(lo, hi)
             batch.reset(ids=ids, keyframe=key, stage=mujoco.mjtStage.mjSTAGE_NONE)
             batch.qpos[ids] = qpos0[ids]
             batch.qvel[ids] = qvel0[ids]
@@ -136,9 +148,11 @@ class CpuBackend:
             with native_warnings_off():
                 batch.rollout(n * sub, control=np.repeat(control[ids], sub, axis=1),
                               control_spec=spec, record=("qpos", "qvel"), ids=ids,
-                              out={"qpos": qpos[ids[0]:ids[-1] + 1], "qvel": qvel[ids[0]:ids[-1] + 1]})
+                              out={"qpos": rec_q[: hi - lo], "qvel": rec_v[: hi - lo]})
             warn[ids] = np.asarray(batch.warning[ids]).sum(axis=(1, 2)) - w0
-        return finish(qpos0, qvel0, qpos, qvel, warn, sub)
+            qpos[lo:hi, 1:] = rec_q[: hi - lo, sub - 1 :: sub]
+            qvel[lo:hi, 1:] = rec_v[: hi - lo, sub - 1 :: sub]
+        return sampled(qpos, qvel, warn)
 
 
 def richardson(fine: np.ndarray, coarse: np.ndarray, s: int, c: int) -> np.ndarray:
