@@ -112,6 +112,9 @@ class Simulator:
         self._x, self._c = slice(x0, x0 + 6), slice(c0, c0 + model.nu)
         adr = model.sensor("E_acc").adr[0]
         self._acc = slice(adr, adr + 3)
+        # the joint sensors: the sampled state, as the native path records it
+        self._pos = np.array([model.sensor(f"{j}_pos").adr[0] for j in JOINTS], np.int64)
+        self._vel = np.array([model.sensor(f"{j}_vel").adr[0] for j in JOINTS], np.int64)
         self._gravity = np.asarray(model.opt.gravity, dtype=float).copy()
         self._gain = np.concatenate([self.controller.kp, self.controller.kd])
 
@@ -258,51 +261,51 @@ class Simulator:
         n, sub = q_des.shape[1], self.substeps
         q, qd, qdd, u = (out[k][rows] for k in ("q", "qd", "qdd", "u"))
         ids = None if b == batch.nsim else np.arange(b)
-        state = batch.state[:b]
-        x, time = state[:, self._x], state[:, 0]
+        time = batch.state[:b, 0]  # live: the clock after each call
         acc, kp, kd = self._acc, self.controller.kp, self.controller.kd
         g, kernels = self.controller.g_comp, _log_kernels()
         per_call = max(1, STEP_WORK // (b * sub))  # control periods per call
-        st = mujoco.mjtState
-        record = (int(st.mjSTATE_TIME | st.mjSTATE_QPOS | st.mjSTATE_QVEL), "sensordata")
         h = self.period / sub
-        # buffers reused by every call (no fresh pages): the inputs' constant columns are
+        # only the sensors are recorded: computed at each step's start, they hold the sampled
+        # state (the joint sensors copy qpos and qvel) and E's acceleration at that instant.
+        # Buffers are reused by every call (no fresh pages): the inputs' constant columns are
         # written once, and a shorter last call views the first rows
         most = min(n, per_call) * sub
         inputs = zoh.rows(np.zeros((b, most // sub, 3)), kp, kd, sub).ravel()
-        bufs = {record[0]: np.empty(b * most * 7),
-                "sensordata": np.empty(b * most * batch.model.nsensordata)}
+        ns = batch.model.nsensordata
+        buf, clock = np.empty(b * most * ns), np.empty(b * most)
+        tspec = int(mujoco.mjtState.mjSTATE_TIME)
         for k0 in range(0, n, per_call):
             if stop is not None and stop.is_set():
                 return None
             k1 = min(n, k0 + per_call)
             k = (k1 - k0) * sub
-            qc, qdc, uc = q[:, k0:k1], qd[:, k0:k1], u[:, k0:k1]
-            qc[:, 0], qdc[:, 0] = x[:, :3], x[:, 3:]  # the period's start, before the call
             t0 = time.copy()
             control = inputs[: b * k * zoh.NUSERDATA].reshape(b, k // sub, sub, zoh.NUSERDATA)
             qdc_des, qddc_des = q_des[:, k0:k1], qd_des[:, k0:k1]
             kernels.inputs(qdc_des, qddc_des, kp, kd, g, control)
             rec = batch.rollout(k, control=control.reshape(b, k, zoh.NUSERDATA),
-                                control_spec=zoh.SPEC, record=record, ids=ids,
-                                out={key: v[: b * k * (v.size // (b * most))].reshape(b, k, -1)
-                                     for key, v in bufs.items()})
-            states, sens = rec[record[0]], rec["sensordata"]
-            # the log of the call's samples: states, the law's torque, the joint accelerations
-            # from the sensors of each period's first step (they describe the step's start)
-            nbad = kernels.log(states, sens, acc.start, sub, qdc_des, qddc_des, kp, kd, g,
-                               self._gravity, qc, qdc, uc, qdd[:, k0:k1])
-            failed = self._first_failure(batch, states, uc if nbad else None, t0, h, sub, k0)
+                                control_spec=zoh.SPEC, record=(tspec, "sensordata"), ids=ids,
+                                out={"sensordata": buf[: b * k * ns].reshape(b, k, ns),
+                                     tspec: clock[: b * k].reshape(b, k, 1)})
+            sens, times = rec["sensordata"], rec[tspec][..., 0]
+            # the log of the call's samples: the sampled states, the law's torque (the applied
+            # operations), the joint accelerations from E's accelerometer
+            qc, qdc, uc = q[:, k0:k1], qd[:, k0:k1], u[:, k0:k1]
+            nbad = kernels.log(sens, self._pos, self._vel, acc.start, sub, qdc_des, qddc_des,
+                               kp, kd, g, self._gravity, qc, qdc, uc, qdd[:, k0:k1])
+            failed = self._first_failure(batch, times, uc if nbad else None, t0, h, sub, k0)
             if failed is not None:
                 failed.row += lo
                 return failed
         return None
 
-    def _first_failure(self, batch, states: np.ndarray, u: np.ndarray, t0: np.ndarray,
+    def _first_failure(self, batch, times: np.ndarray, u: np.ndarray | None, t0: np.ndarray,
                        h: float, sub: int, k0: int) -> Unstable | None:
         """The earliest failure (by sample, then row) of one rollout call: a torque MuJoCo
         refuses, a simulation that stopped (its warnings rose: its records repeat) or that
-        MuJoCo reset (its clock restarted): the first step whose time is not the schedule's."""
+        MuJoCo reset (its clock restarted): the first step whose time (``times``, after each
+        step) is not the schedule's."""
         found = []
         bad = None if u is None else ~(np.abs(u) <= MJ_MAXVAL)  # NaN too: MuJoCo zeroes it
         if bad is not None and bad.any():
@@ -311,13 +314,13 @@ class Simulator:
             row = int(np.flatnonzero(per[:, k])[0])
             j = int(np.flatnonzero(bad[row, k])[0])
             found.append((k0 + k, row, j, f"torque {u[row, k, j]:.3g}"))
-        steps = np.arange(1, states.shape[1] + 1)
-        off = np.abs(states[..., 0] - t0[:, None] - steps * h) > 0.5 * h
+        steps = np.arange(1, times.shape[1] + 1)
+        off = np.abs(times - t0[:, None] - steps * h) > 0.5 * h
         if off.any():
-            first = np.where(off.any(axis=1), np.argmax(off, axis=1), states.shape[1])
+            first = np.where(off.any(axis=1), np.argmax(off, axis=1), times.shape[1])
             row = int(np.argmin(first))
             j = int(first[row])
-            stopped = j > 0 and states[row, j, 0] == states[row, j - 1, 0]
+            stopped = j > 0 and times[row, j] == times[row, j - 1]
             j -= stopped  # a stop repeats the record of the step that warned
             what = batch.error(row) or ("MuJoCo stopped the simulation (a warning)" if stopped
                                         else "MuJoCo reset the simulation (huge velocity or "
@@ -357,20 +360,19 @@ def _inputs(q_des, qd_des, kp, kd, g, control):  # pragma: no cover - compiled b
                     control[i, p, s, 1 + j] = f
 
 
-def _log(states, sens, acc0, sub, q_des, qd_des, kp, kd, g, gravity, q, qd, u, qdd
+def _log(sens, pos, vel, acc0, sub, q_des, qd_des, kp, kd, g, gravity, q, qd, u, qdd
          ):  # pragma: no cover - compiled by numba
-    """One rollout call's log, sample by sample: the state at each period's start (the
-    first sample is already in q, qd: the state before the call), the torque of the law
-    (ff - (kp q + kd qd): the applied operations, so bit-identical), and the joint
-    accelerations from E's accelerometer (:func:`joint_accelerations`' operations). Returns
-    the number of torques MuJoCo would refuse (|u| > MJ_MAXVAL or NaN)."""
+    """One rollout call's log, sample by sample, from the sensors of each period's first step
+    (evaluated at its start): the state (the joint sensors at ``pos``, ``vel``), the torque of
+    the law (ff - (kp q + kd qd): the applied operations, so bit-identical), and the joint
+    accelerations from E's accelerometer at ``acc0`` (:func:`joint_accelerations`'
+    operations). Returns the number of torques MuJoCo would refuse (|u| > MJ_MAXVAL or NaN)."""
     nbad = 0
     for i in range(q.shape[0]):
         for p in range(q.shape[1]):
-            if p > 0:
-                for j in range(3):
-                    q[i, p, j] = states[i, p * sub - 1, 1 + j]
-                    qd[i, p, j] = states[i, p * sub - 1, 4 + j]
+            for j in range(3):
+                q[i, p, j] = sens[i, p * sub, pos[j]]
+                qd[i, p, j] = sens[i, p * sub, vel[j]]
             for j in range(3):
                 f = kp[j] * q_des[i, p, j]
                 f += kd[j] * qd_des[i, p, j]
