@@ -39,7 +39,7 @@ from spinbot.model import JOINTS, read_params
 #: a state beyond this many times the joint range (or a speed beyond 1e4 per second) is runaway
 _RUNAWAY = 1e3
 #: MuJoCo resets a simulation whose controls, velocities or accelerations exceed this
-MJ_MAXVAL = 1e10
+MJ_MAXVAL = mujoco.mjMAXVAL
 #: RK4 steps (simulations x steps) one MuJoCo call makes at most, about 0.1 s: signals are
 #: handled between calls
 STEP_WORK = 1 << 16
@@ -263,7 +263,7 @@ class Simulator:
         ids = None if b == batch.nsim else np.arange(b)
         time = batch.state[:b, 0]  # live: the clock after each call
         acc, kp, kd = self._acc, self.controller.kp, self.controller.kd
-        g, kernels = self.controller.g_comp, _log_kernels()
+        g, kernels = self.controller.g_comp, zoh.kernels()
         per_call = max(1, STEP_WORK // (b * sub))  # control periods per call
         h = self.period / sub
         # only the sensors are recorded: computed at each step's start, they hold the sampled
@@ -347,79 +347,6 @@ class Simulator:
         return None
 
 
-def _inputs(q_des, qd_des, kp, kd, g, control):  # pragma: no cover - compiled by numba
-    """The rollout's inputs (B, m, sub, NUSERDATA): the feedforward kp q_des + kd qd_des + g
-    (PDController.feedforward's operations) at every physics step of each period."""
-    for i in range(control.shape[0]):
-        for p in range(control.shape[1]):
-            for j in range(3):
-                f = kp[j] * q_des[i, p, j]
-                f += kd[j] * qd_des[i, p, j]
-                f += g[j]
-                for s in range(control.shape[2]):
-                    control[i, p, s, 1 + j] = f
-
-
-def _log(sens, pos, vel, acc0, sub, q_des, qd_des, kp, kd, g, gravity, q, qd, u, qdd
-         ):  # pragma: no cover - compiled by numba
-    """One rollout call's log, sample by sample, from the sensors of each period's first step
-    (evaluated at its start): the state (the joint sensors at ``pos``, ``vel``), the torque of
-    the law (ff - (kp q + kd qd): the applied operations, so bit-identical), and the joint
-    accelerations from E's accelerometer at ``acc0`` (:func:`joint_accelerations`'
-    operations). Returns the number of torques MuJoCo would refuse (|u| > MJ_MAXVAL or NaN)."""
-    nbad = 0
-    for i in range(q.shape[0]):
-        for p in range(q.shape[1]):
-            for j in range(3):
-                q[i, p, j] = sens[i, p * sub, pos[j]]
-                qd[i, p, j] = sens[i, p * sub, vel[j]]
-            for j in range(3):
-                f = kp[j] * q_des[i, p, j]
-                f += kd[j] * qd_des[i, p, j]
-                f += g[j]
-                fb = kp[j] * q[i, p, j]
-                fb += kd[j] * qd[i, p, j]
-                v = f - fb
-                u[i, p, j] = v
-                if not abs(v) <= MJ_MAXVAL:
-                    nbad += 1
-            a0 = sens[i, p * sub, acc0] + gravity[0]
-            a1 = sens[i, p * sub, acc0 + 1] + gravity[1]
-            a2 = sens[i, p * sub, acc0 + 2] + gravity[2]
-            c, s = np.cos(q[i, p, 1]), np.sin(q[i, p, 1])
-            a_r = a0 * c
-            a_r += a1 * s
-            a_t = a1 * c
-            a_t -= a0 * s
-            w = qd[i, p, 1]
-            a_t -= 2.0 * qd[i, p, 2] * w
-            a_t /= q[i, p, 2]
-            a_r += q[i, p, 2] * w * w
-            qdd[i, p, 0] = a2
-            qdd[i, p, 1] = a_t
-            qdd[i, p, 2] = a_r
-    return nbad
-
-
-class _Kernels:
-    def __init__(self, inputs, log):
-        self.inputs, self.log = inputs, log
-
-
-_kernels: list = []
-
-
-def _log_kernels() -> _Kernels:
-    """:func:`_inputs` and :func:`_log` compiled (numba, nogil: the groups' threads run
-    them in parallel); the native path needs numba already (spinbot.zoh)."""
-    if not _kernels:
-        import numba
-
-        jit = numba.njit(nogil=True, cache=False, error_model="numpy")
-        _kernels.append(_Kernels(jit(_inputs), jit(_log)))
-    return _kernels[0]
-
-
 def _record_desired(out: dict[str, np.ndarray], rows: slice, q_des: np.ndarray,
                     qd_des: np.ndarray) -> None:
     """The desired trajectory into ``out`` if it records it (and does not hold it already)."""
@@ -427,8 +354,7 @@ def _record_desired(out: dict[str, np.ndarray], rows: slice, q_des: np.ndarray,
         return
     for key, v in (("q_des", q_des), ("qd_des", qd_des)):
         dst = out[key][rows]
-        if not (dst.__array_interface__["data"][0] == v.__array_interface__["data"][0]
-                and dst.strides == v.strides and dst.shape == v.shape):
+        if not np.may_share_memory(dst, v):  # desired() may have written into out already
             dst[...] = v
 
 

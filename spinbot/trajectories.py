@@ -7,6 +7,7 @@ Shapes are batch first: ``(batch, steps, 3)``.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -148,20 +149,15 @@ def _rotations(k0, n, period, amp, freq, phase, s, sd, anchor):  # pragma: no co
                     c, sn = c * cr - sn * sr, sn * cr + c * sr
 
 
-_kernel: list = []
-
-
+@functools.cache
 def _rotations_kernel():
     """:func:`_rotations` compiled (numba, nogil: the simulation threads evaluate in
     parallel), or None without numba."""
-    if not _kernel:
-        try:
-            import numba
-        except ImportError:
-            _kernel.append(None)
-        else:
-            _kernel.append(numba.njit(nogil=True, cache=False)(_rotations))
-    return _kernel[0]
+    try:
+        import numba
+    except ImportError:
+        return None
+    return numba.njit(nogil=True, cache=False)(_rotations)
 
 
 def make_excitation(

@@ -21,15 +21,18 @@ verified against the bindings' arrays; a model whose ``nuserdata`` is not :data:
 (any other model of the process while the callback is installed) is left alone after one load.
 The callback is process-wide, so :func:`installed` installs it for the time of a run only,
 counted across threads, and refuses (returns False: the caller steps period by period in
-Python instead) when another program's ``mjcb_control`` is installed.
+Python instead) when another program's ``mjcb_control`` is installed. :func:`kernels` holds
+the two compiled kernels the native path runs around each rollout call: its inputs and its log.
 """
 
 from __future__ import annotations
 
 import contextlib
 import ctypes
+import functools
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -46,9 +49,7 @@ SPEC = int(mujoco.mjtState.mjSTATE_USERDATA)
 """The rollout's ``control_spec``: the inputs are the userdata rows."""
 
 _lock = threading.Lock()
-_users = 0
-_compiled: list = []  # [numba cfunc] once compiled
-_failed: list[str] = []  # why the callback is unavailable, once known
+_users = 0  # installed() blocks now running
 
 
 def _offsets() -> tuple[int, int, int, int, int]:
@@ -135,24 +136,23 @@ def _compile():
     return control
 
 
+@functools.cache
+def _callback() -> tuple[object | None, str | None]:
+    """(the compiled callback, None), or (None, why it is unavailable), once per process."""
+    try:
+        return _compile(), None
+    except (ImportError, RuntimeError, OSError) as exc:
+        return None, f"{type(exc).__name__}: {exc}"
+
+
 def available() -> bool:
     """Whether the callback can be used here (numba imports and the offsets check out)."""
-    if _compiled:
-        return True
-    if _failed:
-        return False
-    with _lock:
-        if not _compiled and not _failed:
-            try:
-                _compiled.append(_compile())
-            except (ImportError, RuntimeError, OSError) as exc:
-                _failed.append(f"{type(exc).__name__}: {exc}")
-    return bool(_compiled)
+    return _callback()[0] is not None
 
 
 def why_not() -> str | None:
-    """Why :func:`available` is False (None when it is True or not yet asked)."""
-    return _failed[0] if _failed else None
+    """Why :func:`available` is False (None when it is True)."""
+    return _callback()[1]
 
 
 @contextlib.contextmanager
@@ -164,7 +164,7 @@ def installed() -> Iterator[bool]:
     if not available():
         yield False
         return
-    cf = _compiled[0]
+    cf = _callback()[0]
     with _lock:
         current = mujoco.get_mjcb_control() if _users == 0 else cf.ctypes
         ours = current is None or current is cf.ctypes
@@ -195,3 +195,76 @@ def rows(ff: np.ndarray, kp: np.ndarray, kd: np.ndarray, substeps: int) -> np.nd
     out[..., LAYOUT["kp"]] = kp
     out[..., LAYOUT["kd"]] = kd
     return out.reshape(b, n * substeps, NUSERDATA)
+
+
+def _inputs(q_des, qd_des, kp, kd, g, control):  # pragma: no cover - compiled by numba
+    """The rollout's inputs (B, m, sub, NUSERDATA): the feedforward kp q_des + kd qd_des + g
+    (PDController.feedforward's operations) at every physics step of each period."""
+    for i in range(control.shape[0]):
+        for p in range(control.shape[1]):
+            for j in range(3):
+                f = kp[j] * q_des[i, p, j]
+                f += kd[j] * qd_des[i, p, j]
+                f += g[j]
+                for s in range(control.shape[2]):
+                    control[i, p, s, 1 + j] = f
+
+
+def _log(sens, pos, vel, acc0, sub, q_des, qd_des, kp, kd, g, gravity, q, qd, u, qdd
+         ):  # pragma: no cover - compiled by numba
+    """One rollout call's log, sample by sample, from the sensors of each period's first step
+    (evaluated at its start): the state (the joint sensors at ``pos``, ``vel``), the torque of
+    the law (ff - (kp q + kd qd): the applied operations, so bit-identical), and the joint
+    accelerations from E's accelerometer at ``acc0`` (``spinbot.simulator.joint_accelerations``'
+    operations). Returns the number of torques MuJoCo would refuse (|u| > mjMAXVAL or NaN)."""
+    nbad = 0
+    for i in range(q.shape[0]):
+        for p in range(q.shape[1]):
+            for j in range(3):
+                q[i, p, j] = sens[i, p * sub, pos[j]]
+                qd[i, p, j] = sens[i, p * sub, vel[j]]
+            for j in range(3):
+                f = kp[j] * q_des[i, p, j]
+                f += kd[j] * qd_des[i, p, j]
+                f += g[j]
+                fb = kp[j] * q[i, p, j]
+                fb += kd[j] * qd[i, p, j]
+                v = f - fb
+                u[i, p, j] = v
+                if not abs(v) <= mujoco.mjMAXVAL:
+                    nbad += 1
+            a0 = sens[i, p * sub, acc0] + gravity[0]
+            a1 = sens[i, p * sub, acc0 + 1] + gravity[1]
+            a2 = sens[i, p * sub, acc0 + 2] + gravity[2]
+            c, s = np.cos(q[i, p, 1]), np.sin(q[i, p, 1])
+            a_r = a0 * c
+            a_r += a1 * s
+            a_t = a1 * c
+            a_t -= a0 * s
+            w = qd[i, p, 1]
+            a_t -= 2.0 * qd[i, p, 2] * w
+            a_t /= q[i, p, 2]
+            a_r += q[i, p, 2] * w * w
+            qdd[i, p, 0] = a2
+            qdd[i, p, 1] = a_t
+            qdd[i, p, 2] = a_r
+    return nbad
+
+
+@dataclass(frozen=True)
+class Kernels:
+    """The native path's compiled kernels (numba, nogil: the groups' threads run them in
+    parallel)."""
+
+    inputs: Callable
+    log: Callable
+
+
+@functools.cache
+def kernels() -> Kernels:
+    """:func:`_inputs` and :func:`_log` compiled, once per process (needs numba, as the
+    callback does)."""
+    import numba
+
+    jit = numba.njit(nogil=True, cache=False, error_model="numpy")
+    return Kernels(jit(_inputs), jit(_log))

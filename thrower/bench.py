@@ -203,14 +203,11 @@ CONVERGENCE_SETTINGS = [
 ]
 
 
-def setting_label(kw: dict) -> str:
-    """'fast (3)', 'accurate (4)', 'RK4 (6)' for a convergence setting."""
-    from thrower.task import DEFAULT_SUBSTEPS
-
-    physics = kw.get("physics", "accurate")
-    sub = kw.get("substeps") or DEFAULT_SUBSTEPS.get(physics) or 4
-    name = "RK4" if kw.get("integrator") == "mjINT_RK4" else physics
-    return f"{name} ({sub})"
+def setting_label(row: dict) -> str:
+    """'fast (3)', 'accurate (4)', 'RK4 (6)' for a row of :func:`convergence`."""
+    kw = row["setting"]
+    name = "RK4" if kw.get("integrator") == "mjINT_RK4" else kw.get("physics", "accurate")
+    return f"{name} ({row['substeps']})"
 
 
 def convergence_table(rows: list[dict]) -> str:
@@ -221,7 +218,7 @@ def convergence_table(rows: list[dict]) -> str:
     for r in rows:
         cells = [f"{r[g]['position_mm']:.2g} mm / {100 * r[g]['reward_rel']:.2g} %"
                  for g in groups]
-        lines.append(f"| {setting_label(r['setting'])} | " + " | ".join(cells)
+        lines.append(f"| {setting_label(r)} | " + " | ".join(cells)
                      + f" | {r['cost']:.2f}x |")
     return "\n".join(lines)
 
@@ -269,7 +266,8 @@ def convergence(settings: list[dict], *, groups: dict[str, np.ndarray] | None = 
         r = t.rollout(th)
         err = np.linalg.norm(r.ball_final - r_ref.ball_final, axis=1)
         derr = np.abs(r.reward / r_ref.reward - 1)
-        row, off = {"setting": kw, "cost": dt / times[0], "unstable": int(r.unstable.sum())}, 0
+        row, off = {"setting": kw, "substeps": t.params.substeps, "cost": dt / times[0],
+                    "unstable": int(r.unstable.sum())}, 0
         for g, gth in groups.items():
             sl = slice(off, off + len(gth))
             off += len(gth)

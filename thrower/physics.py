@@ -78,6 +78,47 @@ class Run:
     substeps: int
 
 
+@dataclass(frozen=True)
+class Leg:
+    """One run of a physics setting: ``run`` over control steps ``start .. stop``."""
+
+    run: Run
+    start: int
+    stop: int
+
+
+def accurate_legs(m: mujoco.MjModel, sub: int, n: int, rel: int, dt: float) -> list[Leg]:
+    """``accurate``'s five runs over n control steps of ``dt``, released at ``rel``: the
+    extrapolated pair (:func:`accurate_pairs`) up to the release window, the RK4 window, and a
+    second pair (half as fine) from the window's release state to the end, for the effort after
+    the release. The partner is never at 1 substep while the ball is held (at 0.01 s the weld's
+    time constant is clamped to two timesteps: outside the smooth regime); after the release the
+    weld is off and the arm alone is smooth, so there 1 substep extrapolates well."""
+    start = max(0, rel - WINDOW)
+    copies: dict[int, mujoco.MjModel] = {sub: m}
+
+    def run(s: int) -> Run:
+        if s not in copies:
+            copies[s] = substeps_copy(m, s, dt)
+        return Run(copies[s], s)
+
+    pre, post = accurate_pairs(sub)
+    return [Leg(run(pre[0]), 0, start), Leg(run(pre[1]), 0, start),
+            Leg(Run(rk4_copy(m, WINDOW_SUBSTEPS, dt), WINDOW_SUBSTEPS), start, rel),
+            Leg(run(post[0]), rel, n), Leg(run(post[1]), rel, n)]
+
+
+def extrapolated(fine: Simulation, coarse: Simulation, s: int, c: int, quat: slice
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """The Richardson-extrapolated states (qpos, qvel) of two runs from the same state, the
+    quaternion at ``quat`` (the ball's) renormalized."""
+    qpos = richardson(fine.qpos, coarse.qpos, s, c)
+    qvel = richardson(fine.qvel, coarse.qvel, s, c)
+    with np.errstate(over="ignore", invalid="ignore"):
+        qpos[..., quat] /= np.linalg.norm(qpos[..., quat], axis=-1, keepdims=True)
+    return qpos, qvel
+
+
 def accurate_pairs(substeps: int) -> tuple[tuple[int, int], tuple[int, int]]:
     """``accurate``'s extrapolated pairs of substeps at ``substeps`` (>= 3): before the release
     (s, max(2, s // 2)) and after it (max(2, s // 2), max(1, s // 4)); 4 gives (4, 2), (2, 1)."""

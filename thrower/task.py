@@ -246,15 +246,6 @@ class ThrowResult:
         return np.where(self.unstable, -np.inf, self.reward)
 
 
-@dataclass(frozen=True)
-class Leg:
-    """One run of a physics setting: ``run`` over control steps ``start .. stop``."""
-
-    run: ph.Run
-    start: int
-    stop: int
-
-
 class ThrowTask:
     """The ball-throwing task. ``rewards(thetas)`` maps (B, n_weights) DMP weights to (B,) returns.
 
@@ -289,36 +280,16 @@ class ThrowTask:
         self._spec = int(mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_EQ_ACTIVE)
         self._floor = float(m.geom("floor").pos[2] + m.geom_size[m.geom("ball_geom").id][0])
         n, sub, rel = self.dmp.steps - 1, self.params.substeps, cfg.release_step
-        self.trajectory = Leg(ph.Run(m, sub), 0, n)
+        self.trajectory = ph.Leg(ph.Run(m, sub), 0, n)
         """The one real simulation at the task's timestep whose arrays :meth:`rollout` reports."""
         legs = [self.trajectory]
         if cfg.physics == "accurate":
             if sub < 3:  # the model's own timestep (substeps None) is too coarse
                 raise InputError(_accurate_substeps_message(sub))
-            legs = self._accurate_legs(m, sub, n, rel)
+            legs = ph.accurate_legs(m, sub, n, rel, self.dmp.dt)
         self.legs = tuple(legs)
         """The runs :meth:`rewards` makes, in order (``accurate``: :mod:`thrower.physics`)."""
         self._backend = None
-
-    def _accurate_legs(self, m: mujoco.MjModel, sub: int, n: int, rel: int) -> list[Leg]:
-        """``accurate``'s five runs: the extrapolated pair (sub and max(2, sub // 2) substeps)
-        up to the release window, the RK4 window, and a second pair (half as fine) from the
-        window's release state to the end, for the effort after the release. The partner is
-        never at 1 substep while the ball is held (at 0.01 s the weld's time constant is
-        clamped to two timesteps: outside the smooth regime); after the release the weld is
-        off and the arm alone is smooth, so there 1 substep extrapolates well."""
-        dt, start = self.dmp.dt, max(0, rel - ph.WINDOW)
-        copies: dict[int, mujoco.MjModel] = {sub: m}
-
-        def run(s: int) -> ph.Run:
-            if s not in copies:
-                copies[s] = ph.substeps_copy(m, s, dt)
-            return ph.Run(copies[s], s)
-
-        pre, post = ph.accurate_pairs(sub)
-        return [Leg(run(pre[0]), 0, start), Leg(run(pre[1]), 0, start),
-                Leg(ph.Run(ph.rk4_copy(m, ph.WINDOW_SUBSTEPS, dt), ph.WINDOW_SUBSTEPS), start, rel),
-                Leg(run(post[0]), rel, n), Leg(run(post[1]), rel, n)]
 
     @property
     def backend(self):
@@ -397,16 +368,6 @@ class ThrowTask:
                         ball_pos=qpos[..., self._ball_q + np.array([0, 2])],
                         ball_vel=qvel[..., self._ball_v + np.array([0, 2])])
 
-    def _extrapolated(self, fine: ph.Simulation, coarse: ph.Simulation, s: int, c: int
-                      ) -> tuple[np.ndarray, np.ndarray]:
-        """The Richardson-extrapolated states (qpos, qvel) of two runs from the same state."""
-        qpos = ph.richardson(fine.qpos, coarse.qpos, s, c)
-        qvel = ph.richardson(fine.qvel, coarse.qvel, s, c)
-        quat = slice(self._ball_q + 3, self._ball_q + 7)
-        with np.errstate(over="ignore", invalid="ignore"):
-            qpos[..., quat] /= np.linalg.norm(qpos[..., quat], axis=-1, keepdims=True)
-        return qpos, qvel
-
     def _converged(self, q_des: np.ndarray, qd_des: np.ndarray,
                    trajectory: ph.Simulation | None = None
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -421,11 +382,13 @@ class ThrowTask:
         else:
             fine = self.simulate(q_des, qd_des, leg=0)
         coarse = self.simulate(q_des, qd_des, leg=1)
-        qpos, qvel = self._extrapolated(fine, coarse, legs[0].run.substeps, legs[1].run.substeps)
+        quat = slice(self._ball_q + 3, self._ball_q + 7)
+        qpos, qvel = ph.extrapolated(fine, coarse, legs[0].run.substeps, legs[1].run.substeps,
+                                     quat)
         w = self.simulate(q_des, qd_des, leg=2, qpos0=qpos[:, -1], qvel0=qvel[:, -1])
         after = [self.simulate(q_des, qd_des, leg=i, qpos0=w.qpos[:, -1], qvel0=w.qvel[:, -1])
                  for i in (3, 4)]
-        qpos2, qvel2 = self._extrapolated(*after, legs[3].run.substeps, legs[4].run.substeps)
+        qpos2, qvel2 = ph.extrapolated(*after, legs[3].run.substeps, legs[4].run.substeps, quat)
         ext = self._terms(np.concatenate([qpos, w.qpos[:, 1:], qpos2[:, 1:]], axis=1),
                           np.concatenate([qvel, w.qvel[:, 1:], qvel2[:, 1:]], axis=1),
                           q_des, qd_des)
