@@ -14,7 +14,7 @@ The physics is MuJoCo Warp's float32, so the logs agree with the CPU backend's t
 precision (docs/spinbot.md, "Speed", gives the measured differences).
 
 This module imports ``warp`` and ``mujoco_warp``; nothing else in the package does, so the
-CPU path never loads them. :func:`load` turns a missing extra into one line.
+CPU path never loads them. :func:`robokit.warp.load` turns a missing extra into one line.
 """
 
 # no `from __future__ import annotations`: Warp reads the kernels' annotations as objects
@@ -25,6 +25,7 @@ import mujoco
 import numpy as np
 
 from robokit.errors import InputError
+from robokit.warp import load
 from spinbot.controller import PDController
 from spinbot.model import read_params
 from spinbot.simulator import MJ_MAXVAL, Unstable, joint_accelerations
@@ -35,48 +36,9 @@ SYNC_EVERY = 256
 _KERNELS = None
 
 
-class _silenced:
-    """Standard output and error closed at the file descriptors (Warp's native start-up prints
-    "Warp CUDA warning: ..." from C when a machine has no GPU; the one-line note says it)."""
-
-    def __enter__(self):
-        import os
-        import sys
-
-        for f in (sys.stdout, sys.stderr):
-            f.flush()
-        self._saved = [os.dup(1), os.dup(2)]
-        null = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(null, 1)
-        os.dup2(null, 2)
-        os.close(null)
-        return self
-
-    def __exit__(self, *exc):
-        import os
-
-        for fd, saved in zip((1, 2), self._saved, strict=True):
-            os.dup2(saved, fd)
-            os.close(saved)
-        return False
-
-
-def load():
-    """(warp, mujoco_warp), or InputError in one line when the [gpu] extra is missing."""
-    try:
-        with _silenced():
-            import mujoco_warp
-            import warp
-    except ImportError as exc:
-        raise InputError(f"--backend warp needs MuJoCo Warp ({exc.name} is not installed): "
-                         "pip install 'hw5-robot-learning[gpu]'") from None
-    return warp, mujoco_warp
-
-
 def device_name(wp=None) -> str:
     """The Warp device the backend uses (Warp's preferred: the first GPU, else the CPU)."""
     wp = wp or load()[0]
-    _init(wp)
     return str(wp.get_preferred_device())
 
 
@@ -87,13 +49,6 @@ def device_note() -> str | None:
         return None
     return ("no CUDA device: MuJoCo Warp runs on its CPU device (slow; the first run compiles "
             "its kernels for minutes, cached in ~/.cache/warp)")
-
-
-def _init(wp) -> None:
-    wp.config.quiet = True  # Warp's banner and compile messages stay off the terminal
-    wp.config.log_level = 40  # warp.LOG_ERROR: no "Module ... load on device" lines
-    with _silenced():
-        wp.init()
 
 
 def _kernels(wp):
@@ -139,7 +94,6 @@ class WarpSimulator:
     def __init__(self, model: mujoco.MjModel, nsim: int, threads: int = 0, substeps: int = 1,
                  device: str | None = None):
         self.wp, self.mjw = load()
-        _init(self.wp)
         self.device = self.wp.get_device(device) if device else self.wp.get_preferred_device()
         self.params = read_params(model)
         self.period = float(model.opt.timestep)

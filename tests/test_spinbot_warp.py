@@ -64,3 +64,16 @@ def test_bench_reports_the_warp_backend_apart():
     w = bench.run_warp(samples=20, trajectories=2, repeats=1)
     assert w["device"] in ("cpu",) or w["device"].startswith("cuda")
     assert w["samples"] == 40 and w["generate_samples_per_s"] > 0 and w["compile_s"] > 0
+
+
+@pytest.mark.slow
+def test_the_cli_on_warp_prints_its_lines_and_nothing_of_warps(tmp_path):
+    """Its result and its one note (no GPU here); no banner, no "Module ... load" lines."""
+    import subprocess
+
+    r = subprocess.run([sys.executable, "-m", "spinbot", "generate", "--out",
+                        str(tmp_path / "g.npz"), "--backend", "warp", "--samples", "50",
+                        "--no-progress"], capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("wrote 50 samples") and len(r.stdout.splitlines()) == 1, r
+    assert all(line.startswith("spinbot: note: ") for line in r.stderr.splitlines()), r.stderr

@@ -1,7 +1,7 @@
 """thrower.warp_backend: the MuJoCo Warp backend, run on Warp's CPU device against the CPU
-backend (issue 21): the same landing points within 1 mm and rewards within 1e-3 relative, the
-same release; it never runs (nor imports warp) unless asked, and says so in one line where it
-cannot run. The comparisons compile Warp's kernels on first use (minutes on a 2-core machine,
+backend (issue 21): the same landing points within 1 mm (0.1 mm tested) and rewards within 1e-3
+relative, the same release; it never runs (nor imports warp) unless asked, and says so in one
+line where it cannot run. The comparisons compile Warp's kernels on first use (minutes on a 2-core machine,
 cached in ~/.cache/warp afterwards): they are marked slow."""
 
 import subprocess
@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from robokit.errors import InputError
+from robokit.paths import model_path
 from thrower import ThrowTask
 from thrower.bench import accuracy_throws
 
@@ -70,30 +71,64 @@ def test_warp_on_the_cpu_device_matches_the_cpu_backend(physics):
     warp = ThrowTask(physics=physics, backend="warp", warp_device="cpu").rollout(th)
     assert not cpu.unstable.any() and not warp.unstable.any()
     landing = np.linalg.norm(warp.ball_final - cpu.ball_final, axis=1)
-    assert landing.max() < 1e-3, landing
-    # measured: up to 1.5e-3 (accurate) and 2.9e-3 (fast) relative for throws 2 to 8 cm from the
-    # target, where the reward amplifies the landing point's 0.2 to 0.8 mm (docs/thrower.md);
-    # the issue's 1e-3 is the strict test below
-    np.testing.assert_allclose(warp.reward, cpu.reward, rtol=5e-3)
+    # the issue's bounds: 1 mm and 1e-3; measured 0.016 (fast) and 0.019 mm (accurate) at worst,
+    # rewards 9e-5 and 1.8e-4 relative, the ball in the hand 0.012 mm (docs/thrower.md)
+    assert landing.max() < 1e-4, landing
+    np.testing.assert_allclose(warp.reward, cpu.reward, rtol=1e-3)
     # the release: held by the weld up to the release step, free flight after it, on both
     rel = ThrowTask().config.release_step
-    # (the ball in the soft weld differs most in the fastest swings: 1.2 mm at worst, measured)
-    np.testing.assert_allclose(warp.ball_pos, cpu.ball_pos, rtol=0, atol=2e-3)
-    np.testing.assert_allclose(warp.ball_pos[:, rel:], cpu.ball_pos[:, rel:], rtol=0, atol=1e-3)
+    np.testing.assert_allclose(warp.ball_pos, cpu.ball_pos, rtol=0, atol=1e-4)
     vx = warp.ball_vel[:, rel + 1:, 0]
     np.testing.assert_allclose(vx, vx[:, :1].repeat(vx.shape[1], 1), rtol=0, atol=1e-4)
     assert np.abs(np.diff(warp.ball_vel[:, rel - 3:rel, 0], axis=1)).max() > 1e-2  # swung
 
 
+def _swinging(m):
+    """A state mid-swing on a fresh MjData: the arm turning fast, the ball lagging in the weld,
+    and no body velocities from any earlier evaluation."""
+    import mujoco
+
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    kp, kd = 1400.0, 74.83314773547883
+    for k in range(3):
+        t = k * m.opt.timestep
+        d.ctrl[:] = kp * np.array([-np.pi + 10 * t * t, 5 * t]) + kd * np.array([20 * t, 5.0])
+        mujoco.mj_step(m, d)
+    fresh = mujoco.MjData(m)
+    fresh.qpos[:], fresh.qvel[:], fresh.ctrl[:] = d.qpos, d.qvel, d.ctrl
+    return fresh
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="Warp's landing points differ from the CPU's by 0.2 to "
-                   "0.8 mm for the homework's good throws, 1.5e-3 to 2.9e-3 of the reward; the "
-                   "cause is open (not the controls' float32 rounding, not the solver tolerance)")
-def test_warp_rewards_within_1e_3_of_the_cpu_backend():
-    th = _homework_throws()
-    cpu = ThrowTask(threads=1).rollout(th)
-    warp = ThrowTask(backend="warp", warp_device="cpu").rollout(th)
-    np.testing.assert_allclose(warp.reward, cpu.reward, rtol=1e-3)
+def test_the_welds_reference_acceleration_is_that_of_this_state():
+    """The weld's aref holds -Jdot qvel of the hand (12 m/s^2 here). mujoco_warp 4.0.0 takes it
+    from the previous evaluation's velocities (none, on a fresh Data); the backend's correction
+    makes it this state's, as on the CPU. If the unpatched value ever agrees, upstream fixed it
+    and the correction can go."""
+    import mujoco
+    import warp as wp
+
+    from thrower import warp_backend
+
+    _, mjw = warp_backend._import()
+    m = mujoco.MjModel.from_xml_path(str(model_path("thrower", "scene.xml")))
+    cpu = _swinging(m)
+    mujoco.mj_forward(m, cpu)
+    arefs = {}
+    with wp.ScopedDevice("cpu"):
+        mw = mjw.put_model(m)
+        for fixed in (False, True):
+            d = mjw.put_data(m, _swinging(m), nworld=1)
+            if fixed:
+                with warp_backend._constraints_at_this_state():
+                    mjw.forward(mw, d)
+            else:
+                mjw.forward(mw, d)
+            arefs[fixed] = d.efc.aref.numpy().ravel()[: cpu.nefc]
+    scale = np.abs(cpu.efc_aref).max()
+    assert np.abs(arefs[True] - cpu.efc_aref).max() < 1e-5 * scale, (arefs[True], cpu.efc_aref)
+    assert np.abs(arefs[False] - cpu.efc_aref).max() > 1e-2 * scale  # the upstream lag
 
 
 @pytest.mark.slow
@@ -104,5 +139,15 @@ def test_bench_reports_warp_beside_the_cpu():
                   warp=True)
     w = r["warp"]
     assert w["device"] == "cpu" and w["rewards_per_s"] > 0 and w["first_call_s"] > 0
-    assert w["landing_diff_mm"] < 1.0 and w["reward_diff_rel"] < 5e-3
+    assert w["landing_diff_mm"] < 0.1 and w["reward_diff_rel"] < 1e-3
     assert r["rewards_per_s"] > 0  # the CPU rows are still there
+
+
+@pytest.mark.slow
+def test_the_cli_on_warp_prints_its_result_and_nothing_of_warps():
+    """No banner, no "CUDA driver not available", no "Module ... load on device" lines."""
+    r = subprocess.run([sys.executable, "-m", "thrower", "rollout", "--backend", "warp",
+                        "--warp-device", "cpu", "--physics", "fast"],
+                       capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr
+    assert r.stderr == "" and len(r.stdout.splitlines()) == 1 and "reward" in r.stdout, r

@@ -11,7 +11,16 @@ a CUDA device the whole run is captured once per (model, batch) as a CUDA graph 
 
 Float32: Warp runs in single precision; the landing points and rewards agree with the CPU
 backend's float64 to the tolerance measured in ``tests/test_thrower_warp.py`` (documented in
-docs/thrower.md). What MuJoCo Warp does not give: MuJoCo's warning counters (instability is
+docs/thrower.md).
+
+One correction to mujoco_warp 4.0.0 (:func:`_constraints_at_this_state`): its ``fwd_position``
+builds the constraints before ``fwd_velocity`` computes the bodies' velocities, so the weld's
+reference acceleration takes its ``Jdot qvel`` term (the hand's centripetal acceleration) from
+the velocities of the previous evaluation; MuJoCo's CPU takes the current ones. In the swing
+that lag moved the ball 0.03 to 0.1 mm off the CPU's within one step and the rewards 1.5e-3
+off; with the velocities refreshed before the constraints the ball agrees to float32 rounding.
+
+What MuJoCo Warp does not give: MuJoCo's warning counters (instability is
 detected from non-finite or runaway states only) and bit-identity with the CPU backend.
 
 Nothing here runs, and ``warp`` is not imported, unless ``backend='warp'`` is asked for; without
@@ -22,55 +31,40 @@ line (:class:`robokit.errors.InputError`).
 from __future__ import annotations
 
 import contextlib
-import io
-import os
-import sys
 import time
 
 import mujoco
 import numpy as np
 
 from robokit.errors import InputError
+from robokit.warp import load
 from thrower.physics import Run, Simulation, finish
-
-EXTRA = "pip install 'hw5-robot-learning[gpu]' (mujoco-warp 4.0.0)"
 
 
 @contextlib.contextmanager
-def _silenced():
-    """stdout and stderr off at the file-descriptor level (Warp's native code prints a CUDA
-    driver warning where there is none, and its devices and kernel cache on init)."""
-    sys.stdout.flush()
-    sys.stderr.flush()
-    saved = [os.dup(1), os.dup(2)]
-    null = os.open(os.devnull, os.O_WRONLY)
+def _constraints_at_this_state():
+    """While it is on, mujoco_warp builds the constraints from the current state's body
+    velocities (``com_vel`` run before ``make_constraint``, as MuJoCo's CPU has them), not from
+    those of the previous evaluation. Scoped: other users of mujoco_warp in the process see it
+    unchanged outside the backend's runs. The CUDA graph captured inside it keeps it."""
+    from mujoco_warp._src import constraint, smooth
+
+    original = constraint.make_constraint
+
+    def make_constraint(m, d):
+        smooth.com_vel(m, d)
+        original(m, d)
+
+    constraint.make_constraint = make_constraint
     try:
-        os.dup2(null, 1)
-        os.dup2(null, 2)
-        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-            yield
+        yield
     finally:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os.dup2(saved[0], 1)
-        os.dup2(saved[1], 2)
-        for fd in (*saved, null):
-            os.close(fd)
+        constraint.make_constraint = original
 
 
 def _import():
-    """warp and mujoco_warp, initialized quietly."""
-    try:
-        with _silenced():
-            import warp as wp
-
-            wp.config.quiet = True
-            wp.init()
-            import mujoco_warp as mjw
-    except ImportError as exc:
-        raise InputError(f"--backend warp needs MuJoCo Warp, which is not installed ({exc.name}): "
-                         f"{EXTRA}") from None
-    return wp, mjw
+    """warp and mujoco_warp, initialized quietly (:func:`robokit.warp.load`)."""
+    return load()
 
 
 class WarpBackend:
@@ -144,7 +138,7 @@ class WarpBackend:
         m, sub = run.model, run.substeps
         b, n, _ = control.shape
         f32 = np.float32
-        with wp.ScopedDevice(self.device):
+        with wp.ScopedDevice(self.device), _constraints_at_this_state():
             first = id(m) not in self._models
             t0 = time.perf_counter()
             mw = self._model(m)
