@@ -39,6 +39,25 @@ def test_dmp_follows_the_recursion_by_hand():
     assert dmp.n_weights == 10
 
 
+def test_the_batched_rollout_is_the_plain_loop_bit_for_bit():
+    """rollout's step-major, in-place loop gives the bits of the textbook loop over (B, steps)."""
+    dmp = DMP()
+    w = np.random.default_rng(3).normal(0, 300, (37, dmp.n_weights))
+    f = np.einsum("kn,bjn->bkj", dmp.features(), w.reshape(37, 2, 5))
+    g = np.array(dmp.goal)
+    q = np.empty((37, dmp.steps, 2))
+    qd = np.empty_like(q)
+    q[:, 0], qd[:, 0] = g, 0.0
+    for k in range(dmp.steps - 1):
+        qdd = dmp.tau**2 * (dmp.alpha * (dmp.beta * (g - q[:, k]) - qd[:, k] / dmp.tau) + f[:, k])
+        qd[:, k + 1] = qd[:, k] + qdd * dmp.dt
+        q[:, k + 1] = q[:, k] + qd[:, k + 1] * dmp.dt
+    got_q, got_qd = dmp.rollout(w)
+    np.testing.assert_array_equal(got_q, q)
+    np.testing.assert_array_equal(got_qd, qd)
+    assert got_q.flags.c_contiguous and got_qd.flags.c_contiguous
+
+
 def test_dmp_imitation_recovers_weights():
     dmp = DMP()
     w = np.random.default_rng(0).normal(0, 50, 10)

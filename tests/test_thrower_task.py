@@ -392,3 +392,20 @@ def test_sigint_during_unstable_rollouts_is_a_clean_interrupt():
         p.send_signal(signal.SIGINT)
         _, err = p.communicate(timeout=120)
         assert p.returncode == 130 and "terminating" not in err, (p.returncode, err)
+
+
+def test_a_state_that_ran_away_is_flagged_unstable():
+    """physics.sampled: MuJoCo's warnings, a NaN or inf anywhere, a speed over 1e6, each alone."""
+    from thrower.physics import sampled
+
+    qpos, qvel = np.zeros((6, 5, 9)), np.zeros((6, 5, 8))
+    qpos[1, 2, 4] = np.nan
+    qpos[2, 4, 0] = -np.inf
+    qvel[3, 1, 7] = -2e6
+    qvel[4, 3, 2] = np.nan
+    qpos[5, 3, :2] = (np.inf, -np.inf)  # a sum of +inf and -inf is NaN: still flagged
+    flags = sampled(qpos, qvel, np.zeros(6)).unstable
+    np.testing.assert_array_equal(flags, [False, True, True, True, True, True])
+    assert sampled(qpos[:1], qvel[:1], np.ones(1)).unstable.all()  # MuJoCo's warning
+    qvel[0, 0, 0] = 1e6  # the bound itself holds
+    assert not sampled(qpos[:1], qvel[:1], np.zeros(1)).unstable.any()

@@ -1,6 +1,7 @@
-"""``thrower bench``: rewards() throughput against a bare ``Batch.rollout`` of the same physics
-(the same models, timesteps and physics steps: for ``physics='accurate'`` both of its runs),
-and against a Python ``mj_step`` loop, all measured in the same run, interleaved.
+"""``thrower bench``: rewards() throughput against bare ``Batch.rollout`` calls of the same
+physics (the very runs rewards() makes, captured from one call and replayed: the same models,
+controls, initial states and physics steps; for ``physics='accurate'`` its five runs), and
+against a Python ``mj_step`` loop, all measured in the same run, interleaved.
 
 Also :func:`convergence`, the study behind ``models/thrower/README.md``'s table: final ball
 positions of several physics settings against a converged reference.
@@ -82,6 +83,36 @@ def warp_rate(task: ThrowTask, thetas: np.ndarray, repeats: int) -> dict:
             "reward_diff_rel": float(np.abs(a.reward / b.reward - 1)[ok].max(initial=0.0))}
 
 
+def _bare_runs(task: ThrowTask, thetas: np.ndarray) -> list[tuple]:
+    """The physics ``task.rewards(thetas)`` runs, as bare ``Batch.rollout`` inputs: for each of
+    its runs (each leg) the batch, the controls at every physics step, the initial states and
+    the record's arrays, captured from one real call. Replaying them is the same physics, step
+    for step (the same controls, states, models and steps), without the task's own work."""
+
+    calls = []
+    backend = task.backend
+    real = backend.run
+
+    def capture(run, key, control, qpos0, qvel0, spec):
+        calls.append((run, np.array(control), np.array(qpos0), np.array(qvel0)))
+        return real(run, key, control, qpos0, qvel0, spec)
+
+    backend.run = capture
+    try:
+        task.rewards(thetas)
+    finally:
+        del backend.run  # the class's method again
+    bares = []
+    for run, control, q0, v0 in calls:
+        m, s = run.model, run.substeps
+        b = mjbatch.Batch(m, nsim=len(q0), nthread=task.config.threads)
+        ctrl = np.repeat(control, s, axis=1)
+        out = {"qpos": np.empty((len(q0), ctrl.shape[1], m.nq)),
+               "qvel": np.empty((len(q0), ctrl.shape[1], m.nv))}
+        bares.append((b, ctrl, q0, v0, out))
+    return bares
+
+
 def run(task: ThrowTask, config: BenchConfig | None = None, **kwargs) -> dict:
     """Measure; ``config`` or the :class:`BenchConfig` fields as keywords.
 
@@ -101,20 +132,16 @@ def run(task: ThrowTask, config: BenchConfig | None = None, **kwargs) -> dict:
     batch, repeats = config.batch, config.repeats
     thetas = np.random.default_rng(config.seed).normal(0, 10, (batch, task.n_weights))
     release = task.config.release_step
-    bares = []
-    for g in task.legs:
-        m, s = g.run.model, g.run.substeps
-        b = mjbatch.Batch(m, nsim=batch, nthread=task.config.threads)
-        k = np.repeat(np.arange(g.start, g.stop), s)
-        ctrl = np.zeros((batch, k.size, m.nu + m.neq))
-        ctrl[:, :, m.nu + task._eq] = k < release  # the same hold and release
-        bares.append((b, ctrl, k.size))
+    bares = _bare_runs(task, thetas)
     spec = int(task._spec)
 
     def bare():
-        for b, ctrl, n in bares:
-            b.reset(keyframe=task._key)
-            b.rollout(n, control=ctrl, control_spec=spec, record=("qpos", "qvel"))
+        for b, ctrl, q0, v0, out in bares:
+            b.reset(keyframe=task._key, stage=mujoco.mjtStage.mjSTAGE_NONE)
+            b.qpos[:] = q0
+            b.qvel[:] = v0
+            b.rollout(ctrl.shape[1], control=ctrl, control_spec=spec, record=("qpos", "qvel"),
+                      out=out)
 
     task.rewards(thetas[:1])  # warm-up (allocations)
     # interleaved, best of each: this machine is shared, and load drifts between runs

@@ -95,18 +95,32 @@ class DMP:
             raise InputError("weights have non-finite values (NaN or inf)")
         b = w.shape[0]
         w = w.reshape(b, self.n_dims, self.n_basis)
-        f = np.einsum("kn,bjn->bkj", self.features(), w)  # (B, steps, dims)
+        # step-major (steps, B, dims): each step's rows are contiguous, and every operation
+        # writes into a buffer; the same operations in the same order as the equations above,
+        # so the same bits as a plain per-step loop, 2.5x faster for a batch of 250
+        f = np.einsum("kn,bjn->kbj", self.features(), w)
         g = np.asarray(self.goal, dtype=float)
-        q = np.empty((b, self.steps, self.n_dims))
+        q = np.empty((self.steps, b, self.n_dims))
         qd = np.empty_like(q)
-        q[:, 0] = g if self.start is None else np.asarray(self.start, dtype=float)
-        qd[:, 0] = 0.0
-        t2, a, be, dt = self.tau**2, self.alpha, self.beta, self.dt
+        q[0] = g if self.start is None else np.asarray(self.start, dtype=float)
+        qd[0] = 0.0
+        t2, a, be, dt, tau = self.tau**2, self.alpha, self.beta, self.dt, self.tau
+        step = np.empty((b, self.n_dims))  # qdd_k dt, then qd_{k+1} dt
+        tmp = np.empty_like(step)
         for k in range(self.steps - 1):
-            qdd = t2 * (a * (be * (g - q[:, k]) - qd[:, k] / self.tau) + f[:, k])
-            qd[:, k + 1] = qd[:, k] + qdd * dt
-            q[:, k + 1] = q[:, k] + qd[:, k + 1] * dt
-        return q, qd
+            # qdd = tau^2 (alpha (beta (g - q) - qd / tau) + f)
+            np.subtract(g, q[k], out=step)
+            step *= be
+            np.divide(qd[k], tau, out=tmp)
+            step -= tmp
+            step *= a
+            step += f[k]
+            step *= t2
+            step *= dt
+            np.add(qd[k], step, out=qd[k + 1])
+            np.multiply(qd[k + 1], dt, out=step)
+            np.add(q[k], step, out=q[k + 1])
+        return q.transpose(1, 0, 2).copy(), qd.transpose(1, 0, 2).copy()
 
     def linear_map(self) -> tuple[np.ndarray, np.ndarray]:
         """q_des = q_free + A @ theta: (steps*dims,) and (steps*dims, n_weights)."""

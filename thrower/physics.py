@@ -145,9 +145,11 @@ def finish(qpos0: np.ndarray, qvel0: np.ndarray, qpos: np.ndarray, qvel: np.ndar
 def sampled(qpos: np.ndarray, qvel: np.ndarray, warnings: np.ndarray) -> Simulation:
     """A Simulation from the states at the control samples (B, n + 1, .), flagging MuJoCo's
     warnings, non-finite and runaway states."""
-    finite = np.all(np.isfinite(qpos), axis=(1, 2)) & np.all(np.isfinite(qvel), axis=(1, 2))
-    huge = np.any(np.abs(qvel) > 1e6, axis=(1, 2))
-    return Simulation(qpos=qpos, qvel=qvel, unstable=(warnings > 0) | ~finite | huge)
+    with np.errstate(over="ignore", invalid="ignore"):
+        # a NaN or inf anywhere in qpos makes its sum non-finite; a NaN speed fails "<= 1e6"
+        bad_q = ~np.isfinite(qpos.sum(axis=(1, 2)))
+        fast = ~(np.maximum(qvel.max(axis=(1, 2)), -qvel.min(axis=(1, 2))) <= 1e6)
+    return Simulation(qpos=qpos, qvel=qvel, unstable=(warnings > 0) | bad_q | fast)
 
 
 class CpuBackend:
@@ -158,6 +160,20 @@ class CpuBackend:
     def __init__(self, threads: int = 0):
         self.threads = threads
         self._batches: dict[int, object] = {}
+        self._kept: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def _buffers(self, m: mujoco.MjModel, rows: int, n: int, sub: int, nc: int
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The per-physics-step controls and the records of one chunk (at most CHUNK rows) of
+        an ``n``-step run of ``m``, kept for the next call of the same run (one set per run:
+        at most 256 x steps x (nq + nv + nc) values each)."""
+        key = (id(m), n, sub, nc, m.nq, m.nv)
+        kept = self._kept.get(key)
+        if kept is None or kept[0].shape[0] < rows:
+            kept = (np.empty((rows, n * sub, nc)), np.empty((rows, n * sub, m.nq)),
+                    np.empty((rows, n * sub, m.nv)))
+            self._kept[key] = kept
+        return kept
 
     def run(self, run: Run, key: int, control: np.ndarray, qpos0: np.ndarray,
             qvel0: np.ndarray, spec: int) -> Simulation:
@@ -172,27 +188,29 @@ class CpuBackend:
             batch = mjbatch.Batch(m, nsim=max(b, 1), nthread=self.threads)
             self._batches[id(m)] = batch
         # the states at the control samples; every physics step is recorded into one chunk's
-        # buffers, reused (no fresh pages per call), and sampled from there
+        # buffers, kept between calls (no fresh pages per call), and sampled from there
         qpos = np.empty((b, n + 1, m.nq))
         qvel = np.empty((b, n + 1, m.nv))
         qpos[:, 0], qvel[:, 0] = qpos0, qvel0
-        rec_q = np.empty((min(b, CHUNK), n * sub, m.nq))
-        rec_v = np.empty((min(b, CHUNK), n * sub, m.nv))
+        ctrl, rec_q, rec_v = self._buffers(m, min(b, CHUNK), n, sub, control.shape[2])
         warn = np.zeros(b)
         for lo in range(0, b, CHUNK):  # Python between chunks: signals stay live
             hi = min(b, lo + CHUNK)
             ids = np.arange(lo, hi)
+            rows = hi - lo
             batch.reset(ids=ids, keyframe=key, stage=mujoco.mjtStage.mjSTAGE_NONE)
             batch.qpos[ids] = qpos0[ids]
             batch.qvel[ids] = qvel0[ids]
             w0 = np.asarray(batch.warning[ids]).sum(axis=(1, 2))
+            # each control held over its physics steps (np.repeat, into the kept buffer)
+            ctrl[:rows].reshape(rows, n, sub, -1)[:] = control[lo:hi, :, None, :]
             with native_warnings_off():
-                batch.rollout(n * sub, control=np.repeat(control[ids], sub, axis=1),
-                              control_spec=spec, record=("qpos", "qvel"), ids=ids,
-                              out={"qpos": rec_q[: hi - lo], "qvel": rec_v[: hi - lo]})
+                batch.rollout(n * sub, control=ctrl[:rows], control_spec=spec,
+                              record=("qpos", "qvel"), ids=ids,
+                              out={"qpos": rec_q[:rows], "qvel": rec_v[:rows]})
             warn[ids] = np.asarray(batch.warning[ids]).sum(axis=(1, 2)) - w0
-            qpos[lo:hi, 1:] = rec_q[: hi - lo, sub - 1 :: sub]
-            qvel[lo:hi, 1:] = rec_v[: hi - lo, sub - 1 :: sub]
+            qpos[lo:hi, 1:] = rec_q[:rows, sub - 1 :: sub]
+            qvel[lo:hi, 1:] = rec_v[:rows, sub - 1 :: sub]
         return sampled(qpos, qvel, warn)
 
 

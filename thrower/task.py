@@ -348,10 +348,10 @@ class ThrowTask:
         if g.stop <= g.start:  # an empty leg (a release inside the window, or at the end)
             return ph.Simulation(qpos=qpos0[:, None].copy(), qvel=qvel0[:, None].copy(),
                                  unstable=np.zeros(b, bool))
-        k = np.arange(g.start, g.stop)
-        control = np.zeros((b, k.size, m.nu + m.neq))
+        k = slice(g.start, g.stop)
+        control = np.zeros((b, g.stop - g.start, m.nu + m.neq))
         control[..., self._act] = par.kp * q_des[:, k] + par.kd * qd_des[:, k]  # held per step
-        control[..., m.nu + self._eq] = k < self.config.release_step
+        control[..., m.nu + self._eq] = np.arange(g.start, g.stop) < self.config.release_step
         return self.backend.run(g.run, self._key, control, qpos0, qvel0, self._spec)
 
     def _terms(self, qpos: np.ndarray, qvel: np.ndarray, q_des: np.ndarray,
