@@ -5,7 +5,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-quick
+.PHONY: demo test test-quick gpu-bench
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -25,3 +25,7 @@ test: $(STAMP)
 # the quick loop while editing: no slow, Ray or rendering tests (markers in pyproject.toml)
 test-quick: $(STAMP)
 	$(PY) -m pytest -q -m "not slow and not ray and not render"
+
+# on a machine with one CUDA GPU: Warp beside the CPU for both workloads (scripts/gpu-bench.sh)
+gpu-bench: $(STAMP)
+	bash scripts/gpu-bench.sh $(PY) results/gpu-bench

@@ -6,6 +6,7 @@ cached in ~/.cache/warp afterwards): they are marked slow."""
 
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -151,3 +152,27 @@ def test_the_cli_on_warp_prints_its_result_and_nothing_of_warps():
                        capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stderr
     assert r.stderr == "" and len(r.stdout.splitlines()) == 1 and "reward" in r.stdout, r
+
+
+def _gpu_bench(tmp_path, python):
+    root = Path(__file__).resolve().parents[1]
+    out = tmp_path / "gpu"
+    r = subprocess.run(["bash", str(root / "scripts" / "gpu-bench.sh"), python, str(out)],
+                       capture_output=True, text=True, timeout=300, cwd=root)
+    return r, out
+
+
+def test_the_gpu_bench_script_refuses_without_the_extra(tmp_path):
+    r, out = _gpu_bench(tmp_path, "/bin/false")  # a Python that cannot import warp
+    assert r.returncode == 2 and r.stdout == "" and "[gpu]" in r.stderr, r
+    assert len(r.stderr.splitlines()) == 1 and not out.exists()
+
+
+def test_the_gpu_bench_script_refuses_without_a_cuda_device(tmp_path):
+    import warp as wp
+
+    if wp.get_cuda_device_count():  # a GPU machine: the script would measure, for minutes
+        pytest.skip("this machine has a CUDA device: run make gpu-bench instead")
+    r, out = _gpu_bench(tmp_path, sys.executable)
+    assert r.returncode == 2 and "no CUDA device" in r.stderr, r
+    assert len(r.stderr.splitlines()) == 1 and not out.exists()
