@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
+import threading
 
 
 def _mujoco_warning(message) -> None:
@@ -69,16 +70,31 @@ def mujoco_warnings_counted():
         mujoco.set_mju_user_warning(None)
 
 
+_off_lock = threading.Lock()
+_off_depth = 0
+_off_saved = None
+
+
 @contextlib.contextmanager
 def native_warnings_off():
     """Inside the block MuJoCo's warnings go to the native no-op, whatever handler was
     installed (a user's Python handler included, restored afterwards): for batched rollouts
-    during which a signal may arrive (see the module docstring)."""
+    during which a signal may arrive (see the module docstring). Threads may overlap their
+    blocks (the thrower's rewards() runs one per core): the first to enter saves the handler,
+    the last to leave restores it."""
+    global _off_depth, _off_saved
     import mujoco
 
-    previous = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(handler())
+    with _off_lock:
+        if _off_depth == 0:
+            _off_saved = mujoco.get_mju_user_warning()
+            mujoco.set_mju_user_warning(handler())
+        _off_depth += 1
     try:
         yield
     finally:
-        mujoco.set_mju_user_warning(previous)
+        with _off_lock:
+            _off_depth -= 1
+            if _off_depth == 0:
+                mujoco.set_mju_user_warning(_off_saved)
+                _off_saved = None

@@ -85,6 +85,57 @@ def test_thread_count_and_batch_split_determinism():
     assert np.array_equal(one, two) and np.array_equal(one, split)
 
 
+@pytest.mark.parametrize("physics", ["accurate", "fast"])
+def test_rewards_split_over_threads_are_the_same_bits(physics):
+    """100 throws: one part (threads=1), two and three parts, and rollout()'s returns."""
+    th = np.random.default_rng(5).normal(0, 30, (100, 10))
+    one = ThrowTask(physics=physics, threads=1)
+    assert len(one._parts(100)) == 1
+    ref = one.rewards(th)
+    for threads in (2, 3):
+        task = ThrowTask(physics=physics, threads=threads)
+        assert len(task._parts(100)) == threads
+        assert np.array_equal(task.rewards(th), ref)
+        assert np.array_equal(task.rewards(th), ref)  # again, on the kept backends
+    assert np.array_equal(ThrowTask(physics=physics, threads=2).rollout(th).returns, ref)
+    assert len(ThrowTask(threads=8)._parts(100)) == 3  # at least PART_ROWS throws a part
+
+
+def test_a_failing_part_stops_the_others_and_raises(monkeypatch):
+    from thrower import physics as ph
+
+    real = ph.CpuBackend.run
+    seen = []
+
+    def run(self, run, key, control, qpos0, qvel0, spec):
+        seen.append(control.shape[0])
+        if len(seen) == 1:
+            raise RuntimeError("part failed")
+        return real(self, run, key, control, qpos0, qvel0, spec)
+
+    monkeypatch.setattr(ph.CpuBackend, "run", run)
+    task = ThrowTask(threads=2)
+    with pytest.raises(RuntimeError, match="part failed"):
+        task.rewards(np.zeros((100, 10)))
+    assert all(b.stop is None for b in task._part_backends)  # ready for the next call
+    monkeypatch.setattr(ph.CpuBackend, "run", real)
+    assert np.isfinite(task.rewards(np.zeros((100, 10)))).all()
+
+
+def test_a_stopped_backend_gives_up_at_its_next_chunk():
+    import threading
+
+    from thrower import physics as ph
+
+    task = ThrowTask(physics="fast", threads=1)
+    backend = ph.CpuBackend(threads=1)
+    backend.stop = threading.Event()
+    backend.stop.set()
+    q, qd = task.dmp.rollout(np.zeros((2, 10)))
+    with pytest.raises(ph.Stopped):
+        task._scored(q, qd, backend)
+
+
 def test_unstable_weights_are_flagged_not_crashing(task):
     r = task.rewards(np.full((2, 10), 1e9))
     assert np.all(np.isneginf(r) | (r < -1e10))
@@ -409,3 +460,39 @@ def test_a_state_that_ran_away_is_flagged_unstable():
     assert sampled(qpos[:1], qvel[:1], np.ones(1)).unstable.all()  # MuJoCo's warning
     qvel[0, 0, 0] = 1e6  # the bound itself holds
     assert not sampled(qpos[:1], qvel[:1], np.zeros(1)).unstable.any()
+
+
+def test_threads_leave_the_users_warning_handler_in_place():
+    """rewards()'s parts turn MuJoCo's warnings off in overlapping blocks, one per thread; the
+    user's Python handler is back afterwards, whatever order the threads left in."""
+    import threading
+
+    import mujoco
+
+    from robokit.mujoco_warnings import native_warnings_off
+
+    def mine(msg):
+        pass
+
+    mujoco.set_mju_user_warning(mine)
+    try:
+        ThrowTask(physics="fast", threads=2).rewards(np.zeros((100, 10)))
+        assert mujoco.get_mju_user_warning() is mine
+        inside, go = threading.Barrier(3), threading.Event()
+
+        def hold():
+            with native_warnings_off():
+                inside.wait()
+                go.wait()
+
+        workers = [threading.Thread(target=hold) for _ in range(2)]
+        for w in workers:
+            w.start()
+        inside.wait()
+        assert mujoco.get_mju_user_warning() is not mine  # off while any block is open
+        go.set()
+        for w in workers:
+            w.join()
+        assert mujoco.get_mju_user_warning() is mine
+    finally:
+        mujoco.set_mju_user_warning(None)

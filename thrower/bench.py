@@ -18,6 +18,7 @@ from mujoco import batch as mjbatch
 
 from robokit.config import check_fields, option
 from robokit.errors import InputError
+from thrower.physics import CpuBackend
 from thrower.task import ThrowTask
 
 
@@ -90,18 +91,14 @@ def _bare_runs(task: ThrowTask, thetas: np.ndarray) -> list[tuple]:
     for step (the same controls, states, models and steps), without the task's own work."""
 
     calls = []
-    backend = task.backend
-    real = backend.run
 
-    def capture(run, key, control, qpos0, qvel0, spec):
-        calls.append((run, np.array(control), np.array(qpos0), np.array(qvel0)))
-        return real(run, key, control, qpos0, qvel0, spec)
+    class Capture(CpuBackend):
+        def run(self, run, key, control, qpos0, qvel0, spec):
+            calls.append((run, np.array(control), np.array(qpos0), np.array(qvel0)))
+            return super().run(run, key, control, qpos0, qvel0, spec)
 
-    backend.run = capture
-    try:
-        task.rewards(thetas)
-    finally:
-        del backend.run  # the class's method again
+    q_des, qd_des = task.dmp.rollout(thetas)
+    task._scored(q_des, qd_des, Capture(task.config.threads))  # rewards()'s runs, unsplit
     bares = []
     for run, control, q0, v0 in calls:
         m, s = run.model, run.substeps

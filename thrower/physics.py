@@ -152,6 +152,10 @@ def sampled(qpos: np.ndarray, qvel: np.ndarray, warnings: np.ndarray) -> Simulat
     return Simulation(qpos=qpos, qvel=qvel, unstable=(warnings > 0) | bad_q | fast)
 
 
+class Stopped(Exception):
+    """A run given up between two chunks because its :attr:`CpuBackend.stop` was set."""
+
+
 class CpuBackend:
     """Runs on ``mujoco.batch.Batch.rollout`` (all threads; bit-identical for any count)."""
 
@@ -159,6 +163,9 @@ class CpuBackend:
 
     def __init__(self, threads: int = 0):
         self.threads = threads
+        self.stop = None
+        """A ``threading.Event``, or None: once set, run() raises :class:`Stopped` at its next
+        chunk (the thread that owns the backend is told to give up)."""
         self._batches: dict[int, object] = {}
         self._kept: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
@@ -195,6 +202,8 @@ class CpuBackend:
         ctrl, rec_q, rec_v = self._buffers(m, min(b, CHUNK), n, sub, control.shape[2])
         warn = np.zeros(b)
         for lo in range(0, b, CHUNK):  # Python between chunks: signals stay live
+            if self.stop is not None and self.stop.is_set():
+                raise Stopped
             hi = min(b, lo + CHUNK)
             ids = np.arange(lo, hi)
             rows = hi - lo

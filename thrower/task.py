@@ -14,7 +14,10 @@ applied through ``MjSpec`` in one place, :func:`build_model`.
 
 from __future__ import annotations
 
+import itertools
 import math
+import os
+import threading
 from dataclasses import dataclass
 
 import mujoco
@@ -39,6 +42,8 @@ PHYSICS = ("accurate", "fast", "reference")
 BACKENDS = ("cpu", "warp")
 FAST_SUBSTEPS = 3
 """Substeps of ``physics='fast'``: one simulation at 0.01/3 s, the physics before issue 9."""
+PART_ROWS = 32
+"""The fewest throws :meth:`ThrowTask.rewards` gives a thread of their own."""
 DEFAULT_SUBSTEPS = {"fast": FAST_SUBSTEPS, "reference": ph.REFERENCE_SUBSTEPS}
 """Substeps where ``ThrowConfig.substeps`` is None; ``accurate``: the model's timestep (0.0025 s,
 4 substeps; its pairs (4, 2) and (2, 1)), chosen by measurement (``models/thrower/README.md``)."""
@@ -290,6 +295,7 @@ class ThrowTask:
         self.legs = tuple(legs)
         """The runs :meth:`rewards` makes, in order (``accurate``: :mod:`thrower.physics`)."""
         self._backend = None
+        self._part_backends: list[ph.CpuBackend] = []  # rewards()'s threads' (see _parts)
 
     @property
     def backend(self):
@@ -338,6 +344,12 @@ class ThrowTask:
         if leg is not None and not (isinstance(leg, int) and 0 <= leg < len(self.legs)):
             raise InputError(f"physics {self.config.physics!r} runs {len(self.legs)} leg(s), "
                              f"no leg {leg!r}")
+        return self._simulate(self.backend, q_des, qd_des, leg, qpos0, qvel0)
+
+    def _simulate(self, backend, q_des: np.ndarray, qd_des: np.ndarray, leg: int | None,
+                  qpos0: np.ndarray | None = None, qvel0: np.ndarray | None = None
+                  ) -> ph.Simulation:
+        """:meth:`simulate` on ``backend``."""
         par, m = self.params, self.model
         g = self.trajectory if leg is None else self.legs[leg]
         b = q_des.shape[0]
@@ -352,7 +364,7 @@ class ThrowTask:
         control = np.zeros((b, g.stop - g.start, m.nu + m.neq))
         control[..., self._act] = par.kp * q_des[:, k] + par.kd * qd_des[:, k]  # held per step
         control[..., m.nu + self._eq] = np.arange(g.start, g.stop) < self.config.release_step
-        return self.backend.run(g.run, self._key, control, qpos0, qvel0, self._spec)
+        return backend.run(g.run, self._key, control, qpos0, qvel0, self._spec)
 
     def _terms(self, qpos: np.ndarray, qvel: np.ndarray, q_des: np.ndarray,
                qd_des: np.ndarray) -> ph.Terms:
@@ -369,24 +381,25 @@ class ThrowTask:
                         ball_vel=qvel[..., self._ball_v + np.array([0, 2])])
 
     def _converged(self, q_des: np.ndarray, qd_des: np.ndarray,
-                   trajectory: ph.Simulation | None = None
+                   trajectory: ph.Simulation | None = None, backend=None
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``accurate``: the ball's trajectory (B, steps, 2), the effort (B,) and the unstable
         flags from the five legs (see :mod:`thrower.physics`). ``trajectory``: the whole-motion
         run at the task's timestep, whose first samples are leg 0's (bit for bit), if made."""
         legs = self.legs
+        backend = self.backend if backend is None else backend
         start, rel = legs[2].start, legs[2].stop
         if trajectory is not None:
             fine = ph.Simulation(trajectory.qpos[:, : start + 1], trajectory.qvel[:, : start + 1],
                                  trajectory.unstable)
         else:
-            fine = self.simulate(q_des, qd_des, leg=0)
-        coarse = self.simulate(q_des, qd_des, leg=1)
+            fine = self._simulate(backend, q_des, qd_des, 0)
+        coarse = self._simulate(backend, q_des, qd_des, 1)
         quat = slice(self._ball_q + 3, self._ball_q + 7)
         qpos, qvel = ph.extrapolated(fine, coarse, legs[0].run.substeps, legs[1].run.substeps,
                                      quat)
-        w = self.simulate(q_des, qd_des, leg=2, qpos0=qpos[:, -1], qvel0=qvel[:, -1])
-        after = [self.simulate(q_des, qd_des, leg=i, qpos0=w.qpos[:, -1], qvel0=w.qvel[:, -1])
+        w = self._simulate(backend, q_des, qd_des, 2, qpos[:, -1], qvel[:, -1])
+        after = [self._simulate(backend, q_des, qd_des, i, w.qpos[:, -1], w.qvel[:, -1])
                  for i in (3, 4)]
         qpos2, qvel2 = ph.extrapolated(*after, legs[3].run.substeps, legs[4].run.substeps, quat)
         ext = self._terms(np.concatenate([qpos, w.qpos[:, 1:], qpos2[:, 1:]], axis=1),
@@ -446,14 +459,65 @@ class ThrowTask:
         """R(theta) for (B, n_weights) weights -> (B,). Unstable simulations get -inf.
 
         The same numbers as ``rollout(thetas).returns`` (bit for bit), without the
-        whole-motion run that only the trajectory arrays need (``accurate``: only the legs)."""
+        whole-motion run that only the trajectory arrays need (``accurate``: only the legs).
+        On the CPU backend a batch of at least 2 x :data:`PART_ROWS` throws is split into one
+        part per thread (``threads``; 0: every CPU this process may use), each part's runs
+        made by its own single-threaded batch in its own thread, so that one part's Python
+        and numpy work overlaps the others' physics; every throw's numbers are the same bits
+        whatever the split (each throw is its own simulation)."""
         thetas = self._check(thetas)
-        if len(self.legs) == 1:
-            return self.rollout(thetas).returns
         q_des, qd_des = self.dmp.rollout(thetas)
-        ball, effort, unstable = self._converged(q_des, qd_des)
+        parts = self._parts(thetas.shape[0])
+        if len(parts) == 1:
+            ball, effort, unstable = self._scored(q_des, qd_des, self.backend)
+        else:
+            ball, effort, unstable = self._in_parts(q_des, qd_des, parts)
         _, reward, unstable = self._score(ball, effort, unstable)
         return np.where(unstable, -np.inf, reward)
+
+    def _scored(self, q_des: np.ndarray, qd_des: np.ndarray, backend
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The ball's trajectory, the effort and the unstable flags of the physics' runs."""
+        if len(self.legs) > 1:
+            return self._converged(q_des, qd_des, backend=backend)
+        sim = self._simulate(backend, q_des, qd_des, None)
+        t = self._terms(sim.qpos, sim.qvel, q_des, qd_des)
+        return t.ball_pos, t.effort, sim.unstable
+
+    def _parts(self, b: int) -> list[slice]:
+        """The rows of a batch of ``b`` throws, split for :meth:`rewards`'s threads."""
+        if self.config.backend != "cpu":
+            return [slice(0, b)]
+        threads = self.config.threads or len(os.sched_getaffinity(0))
+        k = max(1, min(threads, b // PART_ROWS))
+        bounds = np.linspace(0, b, k + 1).round().astype(int)
+        return [slice(int(lo), int(hi)) for lo, hi in itertools.pairwise(bounds)]
+
+    def _in_parts(self, q_des: np.ndarray, qd_des: np.ndarray, parts: list[slice]
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`_scored` of every part in its own thread, on its own single-threaded CPU
+        backend (kept between calls). The calling thread waits interruptibly: on Ctrl-C or
+        SIGTERM (an exception raised here) the parts give up at their next chunk of 256
+        throws before it propagates, so nothing keeps running behind it."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        while len(self._part_backends) < len(parts):
+            self._part_backends.append(ph.CpuBackend(threads=1))
+        backends = self._part_backends[: len(parts)]
+        stop = threading.Event()
+        for backend in backends:
+            backend.stop = stop
+        pool = ThreadPoolExecutor(len(parts), thread_name_prefix="thrower-rewards")
+        try:
+            futures = [pool.submit(self._scored, q_des[p], qd_des[p], backend)
+                       for p, backend in zip(parts, backends, strict=True)]
+            done = [f.result() for f in futures]
+        finally:
+            stop.set()
+            pool.shutdown(wait=True, cancel_futures=True)
+            for backend in backends:
+                backend.stop = None
+        return tuple(np.concatenate(column) for column in zip(*done, strict=True))
 
     def _distance(self, ball_pos: np.ndarray) -> np.ndarray:
         return ph.distance(ball_pos, self.target, self.config.measure, self.config.release_step)
