@@ -86,9 +86,12 @@ def test_thread_count_and_batch_split_determinism():
 
 
 @pytest.mark.parametrize("physics", ["accurate", "fast"])
-def test_rewards_split_over_threads_are_the_same_bits(physics):
-    """100 throws: one part (threads=1), two and three parts, and rollout()'s returns."""
+def test_rewards_split_over_threads_are_the_same_bits(physics, monkeypatch):
+    """100 throws: one part (threads=1), two and three parts, and rollout()'s returns (the
+    fast physics is not split by default: here it is, to check it could be)."""
     th = np.random.default_rng(5).normal(0, 30, (100, 10))
+    if physics == "fast":
+        monkeypatch.setattr(ThrowTask, "_parts", _split_anyway)
     one = ThrowTask(physics=physics, threads=1)
     assert len(one._parts(100)) == 1
     ref = one.rewards(th)
@@ -99,6 +102,12 @@ def test_rewards_split_over_threads_are_the_same_bits(physics):
         assert np.array_equal(task.rewards(th), ref)  # again, on the kept backends
     assert np.array_equal(ThrowTask(physics=physics, threads=2).rollout(th).returns, ref)
     assert len(ThrowTask(threads=8)._parts(100)) == 3  # at least PART_ROWS throws a part
+
+
+def _split_anyway(self, b):
+    k = max(1, min(self.config.threads or 2, b // 32))
+    bounds = np.linspace(0, b, k + 1).round().astype(int)
+    return [slice(int(lo), int(hi)) for lo, hi in zip(bounds[:-1], bounds[1:], strict=True)]
 
 
 def test_a_failing_part_stops_the_others_and_raises(monkeypatch):

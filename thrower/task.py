@@ -460,11 +460,12 @@ class ThrowTask:
 
         The same numbers as ``rollout(thetas).returns`` (bit for bit), without the
         whole-motion run that only the trajectory arrays need (``accurate``: only the legs).
-        On the CPU backend a batch of at least 2 x :data:`PART_ROWS` throws is split into one
-        part per thread (``threads``; 0: every CPU this process may use), each part's runs
-        made by its own single-threaded batch in its own thread, so that one part's Python
-        and numpy work overlaps the others' physics; every throw's numbers are the same bits
-        whatever the split (each throw is its own simulation)."""
+        With ``accurate`` physics on the CPU backend a batch of at least 2 x :data:`PART_ROWS`
+        throws is split into one part per thread (``threads``; 0: every CPU this process may
+        use), each part's runs made by its own single-threaded batch in its own thread, so
+        that one part's Python and numpy work overlaps the others' physics (4 to 6 % faster
+        on 2 cores, measured); every throw's numbers are the same bits whatever the split
+        (each throw is its own simulation)."""
         thetas = self._check(thetas)
         q_des, qd_des = self.dmp.rollout(thetas)
         parts = self._parts(thetas.shape[0])
@@ -486,7 +487,9 @@ class ThrowTask:
 
     def _parts(self, b: int) -> list[slice]:
         """The rows of a batch of ``b`` throws, split for :meth:`rewards`'s threads."""
-        if self.config.backend != "cpu":
+        if self.config.backend != "cpu" or len(self.legs) == 1:
+            # one run (fast, reference): too little Python between runs to overlap (measured:
+            # no gain at 250 throws)
             return [slice(0, b)]
         threads = self.config.threads or len(os.sched_getaffinity(0))
         k = max(1, min(threads, b // PART_ROWS))
