@@ -37,6 +37,30 @@ def test_bench_measures_the_same_physics(physics, substeps, steps):
     assert r["physics_steps"] == steps
     for k in ("rewards_per_s", "bare_per_s", "loop_per_s", "ratio_bare", "ratio_loop"):
         assert np.isfinite(r[k]) and r[k] > 0, k
+    lo, hi = r["ratio_bare_rounds"]
+    assert 0 < lo <= hi
+
+
+def test_the_bare_baseline_replays_the_runs_rewards_makes():
+    """Its controls, initial states and steps are rewards()'s own: replayed, the last recorded
+    states are the ones rewards() ends each run with."""
+    task = ThrowTask(threads=1)
+    th = np.random.default_rng(1).normal(0, 10, (3, task.n_weights))
+    bares = bench._bare_runs(task, th)
+    assert len(bares) == len(task.legs)
+    steps = [(g.stop - g.start) * g.run.substeps for g in task.legs]
+    assert [ctrl.shape[1] for _, ctrl, _, _, _ in bares] == steps
+    import mujoco
+
+    q_des, qd_des = task.dmp.rollout(th)
+    b, ctrl, q0, v0, out = bares[0]
+    b.reset(keyframe=task._key, stage=mujoco.mjtStage.mjSTAGE_NONE)
+    b.qpos[:], b.qvel[:] = q0, v0
+    b.rollout(ctrl.shape[1], control=ctrl, control_spec=int(task._spec),
+              record=("qpos", "qvel"), out=out)
+    leg0 = task.simulate(q_des, qd_des, leg=0)
+    np.testing.assert_array_equal(out["qpos"][:, -1], leg0.qpos[:, -1])
+    np.testing.assert_array_equal(out["qvel"][:, -1], leg0.qvel[:, -1])
 
 
 def test_accuracy_throws_are_the_issue_groups():

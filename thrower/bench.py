@@ -142,10 +142,12 @@ def run(task: ThrowTask, config: BenchConfig | None = None, **kwargs) -> dict:
 
     task.rewards(thetas[:1])  # warm-up (allocations)
     # interleaved, best of each: this machine is shared, and load drifts between runs
-    t_rew = t_bare = np.inf
+    rounds = []
     for _ in range(repeats):
-        t_rew = min(t_rew, _time(lambda: task.rewards(thetas)))
-        t_bare = min(t_bare, _time(bare))
+        rounds.append((_time(lambda: task.rewards(thetas)), _time(bare)))
+    t_rew = min(r for r, _ in rounds)
+    t_bare = min(b for _, b in rounds)
+    per_round = [b / r for r, b in rounds]
     n_loop = max(1, batch // 25)
     datas = [(g.run.model, mujoco.MjData(g.run.model), g) for g in task.legs]
 
@@ -168,6 +170,7 @@ def run(task: ThrowTask, config: BenchConfig | None = None, **kwargs) -> dict:
            "threads": task.config.threads or "all",
            "rewards_per_s": batch / t_rew, "bare_per_s": batch / t_bare,
            "loop_per_s": n_loop / t_loop, "ratio_bare": t_bare / t_rew,
+           "ratio_bare_rounds": [min(per_round), max(per_round)],
            "ratio_loop": (batch / t_rew) / (n_loop / t_loop)}
     if config.warp:
         out["warp"] = warp_rate(task, thetas, repeats)

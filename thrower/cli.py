@@ -382,7 +382,9 @@ def _cmd_bench(a) -> int:
     print(f"thrower bench: {r['batch']} rollouts of {r['physics_steps']} physics steps, threads "
           f"{r['threads']}")
     print(f"  rewards()            {r['rewards_per_s']:10.0f} rollouts/s")
-    print(f"  bare Batch.rollout   {r['bare_per_s']:10.0f} rollouts/s  (ratio {r['ratio_bare']:.2f})")
+    lo, hi = r["ratio_bare_rounds"]
+    print(f"  bare Batch.rollout   {r['bare_per_s']:10.0f} rollouts/s  (ratio {r['ratio_bare']:.2f}"
+          f" best to best; {lo:.2f} to {hi:.2f} round by round)")
     print(f"  Python step loop     {r['loop_per_s']:10.1f} rollouts/s  (rewards() is "
           f"{r['ratio_loop']:.0f}x faster)")
     if "warp" in r:
