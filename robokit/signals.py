@@ -126,6 +126,22 @@ def held(*, raise_at_end: bool = True) -> Iterator[None]:
         check()
 
 
+def held_calls(fn):
+    """``fn`` wrapped so that each call from the main thread holds SIGINT / SIGTERM until it
+    returns, then raises a held one. For numba's compiled functions: numba compiles on a first
+    call, inside llvmlite's ctypes callbacks, where a KeyboardInterrupt raised by the handler
+    is printed as "Exception ignored ..." and lost (the command then ran on and exited 0). The
+    calls wrapped are short (a chunk of work each), so a signal waits milliseconds."""
+    import functools
+
+    @functools.wraps(fn)
+    def call(*args, **kwargs):
+        with held():
+            return fn(*args, **kwargs)
+
+    return call
+
+
 def discard() -> int | None:
     """Forget the held signal (after a failure was reported already); returns it."""
     signum = pending()

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robokit import signals
 from robokit.errors import InputError
 
 FAMILIES = ("sinusoids", "chirp", "random")
@@ -157,7 +158,8 @@ def _rotations_kernel():
         import numba
     except ImportError:
         return None
-    return numba.njit(nogil=True, cache=False)(_rotations)
+    # compiled on its first call: from the main thread, signals wait for it (held_calls)
+    return signals.held_calls(numba.njit(nogil=True, cache=False)(_rotations))
 
 
 def make_excitation(

@@ -37,6 +37,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from robokit import signals
+
 NUSERDATA = 10
 """``nuserdata`` of a model the callback controls (``models/spinbot/spinbot.xml``)."""
 SAMPLE = 7254.0
@@ -140,7 +142,8 @@ def _compile():
 def _callback() -> tuple[object | None, str | None]:
     """(the compiled callback, None), or (None, why it is unavailable), once per process."""
     try:
-        return _compile(), None
+        with signals.held():  # a signal inside numba's compiler would be lost (held_calls)
+            return _compile(), None
     except (ImportError, RuntimeError, OSError) as exc:
         return None, f"{type(exc).__name__}: {exc}"
 
@@ -267,4 +270,5 @@ def kernels() -> Kernels:
     import numba
 
     jit = numba.njit(nogil=True, cache=False, error_model="numpy")
-    return Kernels(jit(_inputs), jit(_log))
+    # compiled on their first call: from the main thread, signals wait for it (held_calls)
+    return Kernels(signals.held_calls(jit(_inputs)), signals.held_calls(jit(_log)))

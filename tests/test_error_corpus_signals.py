@@ -132,5 +132,6 @@ def test_sigterm_with_ray_is_143_and_one_line(tmp_path):
         p.send_signal(signum)
         out, err = p.communicate(timeout=120)
         status, word = LINES[signum]
-        assert (p.returncode, err) == (status, f"thrower: {word}\n")
+        assert (p.returncode, err) == (status, f"thrower: {word}\n"), \
+            f"{signal.Signals(signum).name} after {delay} s: status {p.returncode}, stderr {err!r}"
         assert list(folder.iterdir()) == []

@@ -106,3 +106,34 @@ def test_only_the_project_s_command_processes_hold_signals_at_start(how, tmp_pat
         r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
                            timeout=60, env={**os.environ})
         assert r.stdout.strip() == "_handler"  # held from robokit's first line
+
+
+def test_a_signal_inside_a_ctypes_callback_is_held_by_held_calls_not_lost():
+    """numba compiles inside llvmlite's ctypes callbacks; a KeyboardInterrupt raised by the
+    handler there is printed as "Exception ignored" and lost (spinbot generate then exited 0).
+    Here libc's qsort calls back into Python, and the signal arrives inside the callback."""
+    r = _python("""
+        import ctypes, os, signal, sys
+        from robokit import signals
+        signals.install()
+        libc = ctypes.CDLL(None)
+        CMP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.POINTER(ctypes.c_int),
+                               ctypes.POINTER(ctypes.c_int))
+
+        def compare(a, b):
+            os.kill(os.getpid(), signal.SIGINT)  # the handler runs inside the callback
+            return a[0] - b[0]
+
+        def sort():  # a C call that calls back into Python, as the compiler does
+            data = (ctypes.c_int * 3)(3, 1, 2)
+            libc.qsort(data, 3, ctypes.sizeof(ctypes.c_int), CMP(compare))
+            return list(data)
+
+        try:
+            out = signals.held_calls(sort)()
+            print("no interrupt", out)
+        except KeyboardInterrupt:
+            print("interrupted after the call")
+    """)
+    assert r.returncode == 0 and r.stdout.strip() == "interrupted after the call", r
+    assert "Exception ignored" not in r.stderr, r.stderr
