@@ -174,7 +174,7 @@ def session(address: str | None = None, *, num_cpus: int | None = None,
         kwargs["address"] = target
     t0 = time.perf_counter()
     try:
-        signals.restore_after(ray.init, **kwargs)
+        _init(ray, **kwargs)
     except (ConnectionError, TimeoutError, RuntimeError, ValueError) as exc:
         with contextlib.suppress(Exception):
             ray.shutdown()
@@ -193,6 +193,25 @@ def session(address: str | None = None, *, num_cpus: int | None = None,
     finally:
         with signals.held(raise_at_end=False):  # the shutdown finishes, then a signal counts
             ray.shutdown()
+
+
+def _init(ray, **kwargs) -> None:
+    """``ray.init`` with SIGINT / SIGTERM held until it returns (a signal then counts, and the
+    caller shuts the whole session down). Interrupted midway, Ray leaves its driver's C++ core
+    worker half made, and the interpreter's exit crashes in it (SIGSEGV in
+    ``CoreWorker::RecordMetrics`` after the one line: measured, 6 of 20 SIGINTs during a start-up
+    slowed by two busy cores). Ray's own SIGTERM handler (``sys.exit`` wherever init is) is kept
+    out for the call, so both signals wait; Ctrl-C waits for the start-up (seconds)."""
+    utils = getattr(getattr(ray, "_private", None), "utils", None)
+    setter = getattr(utils, "set_sigterm_handler", None)
+    if setter is not None:
+        utils.set_sigterm_handler = lambda handler: None  # this project's handler stays
+    try:
+        with signals.held():
+            signals.restore_after(ray.init, **kwargs)
+    finally:
+        if setter is not None:
+            utils.set_sigterm_handler = setter
 
 
 def _warm_up(warm: Callable[[int], Any] | None) -> None:

@@ -200,3 +200,38 @@ def test_an_unreachable_cluster_is_one_line_not_a_hang():
     r = _python(code.replace("ADDR", "None"), RAY_ADDRESS="nohost")
     assert "RAY_ADDRESS 'nohost': expected 'auto', HOST:PORT" in r.stdout
     assert "expected 'auto', HOST:PORT" in r.stdout
+
+
+_INIT_CHILD = """
+import os, signal, sys
+import ray
+from robokit import cluster, signals
+signals.install()
+log = []
+
+def init(**kwargs):  # Ray's: its own SIGTERM handler first, then seconds of start-up
+    ray._private.utils.set_sigterm_handler(lambda s, f: sys.exit(s))
+    os.kill(os.getpid(), signal.SIG{name})  # midway through the start-up
+    log.append("init finished")
+
+ray.init = init
+ray.is_initialized = lambda: False
+ray.shutdown = lambda: log.append("shutdown")
+try:
+    with cluster.session(num_cpus=1):
+        log.append("in the session")
+except (KeyboardInterrupt, signals.Terminated) as exc:
+    log.append(type(exc).__name__)
+print(",".join(log))
+"""
+
+
+@pytest.mark.parametrize("name,raised", [("INT", "KeyboardInterrupt"), ("TERM", "Terminated")])
+def test_a_signal_during_ray_init_waits_for_it_then_shuts_the_session_down(name, raised):
+    """Interrupted midway, ray.init leaves a half-made C++ core worker that crashed the exit
+    (SIGSEGV after the one line). The signal waits for init to finish, Ray's own SIGTERM handler
+    (sys.exit wherever init is) stays out, and the session is shut down before it propagates."""
+    r = subprocess.run([sys.executable, "-c", _INIT_CHILD.replace("{name}", name)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == f"init finished,shutdown,{raised}", r.stdout
