@@ -24,12 +24,9 @@ FAILED=0
 "$PY" -c "import warp, mujoco_warp" 2>/dev/null \
   || { echo "gpu-bench: MuJoCo Warp is not installed: pip install -e '.[gpu]'" >&2; exit 2; }
 DEVICE=$("$PY" - 2>/dev/null <<'PYEOF'
-
 import sys
-import warp as wp
-wp.config.quiet = True
-wp.config.log_level = wp.LOG_ERROR
-wp.init()
+from robokit.warp import load
+wp, _ = load()  # quietly: no banner, no kernel-load lines
 if wp.get_cuda_device_count() == 0:
     sys.exit(2)
 print("warp", wp.__version__)

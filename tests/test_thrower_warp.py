@@ -4,6 +4,7 @@ relative, the same release; it never runs (nor imports warp) unless asked, and s
 line where it cannot run. The comparisons compile Warp's kernels on first use (minutes on a 2-core machine,
 cached in ~/.cache/warp afterwards): they are marked slow."""
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -154,11 +155,12 @@ def test_the_cli_on_warp_prints_its_result_and_nothing_of_warps():
     assert r.stderr == "" and len(r.stdout.splitlines()) == 1 and "reward" in r.stdout, r
 
 
-def _gpu_bench(tmp_path, python):
+def _gpu_bench(tmp_path, python, env=None):
     root = Path(__file__).resolve().parents[1]
     out = tmp_path / "gpu"
     r = subprocess.run(["bash", str(root / "scripts" / "gpu-bench.sh"), python, str(out)],
-                       capture_output=True, text=True, timeout=300, cwd=root)
+                       capture_output=True, text=True, timeout=300, cwd=root,
+                       env={**os.environ, **(env or {})})
     return r, out
 
 
@@ -169,10 +171,7 @@ def test_the_gpu_bench_script_refuses_without_the_extra(tmp_path):
 
 
 def test_the_gpu_bench_script_refuses_without_a_cuda_device(tmp_path):
-    import warp as wp
-
-    if wp.get_cuda_device_count():  # a GPU machine: the script would measure, for minutes
-        pytest.skip("this machine has a CUDA device: run make gpu-bench instead")
-    r, out = _gpu_bench(tmp_path, sys.executable)
+    # no CUDA device visible, on any machine (a GPU one included: the test never measures)
+    r, out = _gpu_bench(tmp_path, sys.executable, {"CUDA_VISIBLE_DEVICES": ""})
     assert r.returncode == 2 and "no CUDA device" in r.stderr, r
     assert len(r.stderr.splitlines()) == 1 and not out.exists()

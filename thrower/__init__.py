@@ -8,7 +8,7 @@ from robokit.lazy import attach
 
 __getattr__, __dir__, __all__ = attach(__name__, {
     "DMP": "thrower.dmp", "desired_trajectory": "thrower.dmp",
-    "ThrowConfig": "thrower.task", "ThrowTask": "thrower.task",
+    "ThrowConfig": "thrower.model", "ThrowTask": "thrower.task",
     "SearchConfig": "thrower.search", "run_many": "thrower.search",
     "homework": "thrower.experiments", "SweepConfig": "thrower.experiments",
     "run_configs": "thrower.experiments", "ExploreConfig": "thrower.exploration",

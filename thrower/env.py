@@ -2,7 +2,7 @@
 and the domain's task registry ``SUITE``. ``robolearn.suite`` collects the domains.
 
 Both environments run on models compiled from ``models/thrower/scene.xml`` by
-:func:`thrower.task.build_model`: the episodic environment shares its :class:`ThrowTask`'s
+:func:`thrower.model.build_model`: the episodic environment shares its :class:`ThrowTask`'s
 compiled model, and the torque environment swaps the PD actuators for torque motors.
 
 Both end in a true terminal state (discount 0): the throw is over. An action is checked

@@ -30,6 +30,8 @@ Warp). The physics settings (``ThrowConfig.physics``) combine runs:
 from __future__ import annotations
 
 import copy
+import itertools
+import threading
 from dataclasses import dataclass
 
 import mujoco
@@ -44,6 +46,8 @@ WINDOW_SUBSTEPS = 5
 """RK4 substeps of the release window (RK4 is unstable below 4 here: h kd / I_min > 2.8)."""
 REFERENCE_SUBSTEPS = 32
 """Substeps of ``physics='reference'`` (RK4)."""
+PART_ROWS = 32
+"""The fewest throws :func:`split_rows` gives a part (a thread) of their own."""
 CHUNK = 256
 """Throws per ``Batch.rollout`` call: between calls Python runs, so a SIGINT or SIGTERM is
 honoured within one chunk (results are bit-identical for any split)."""
@@ -264,3 +268,40 @@ def distance(ball_pos: np.ndarray, target: np.ndarray, measure: str, release: in
             s = z[i, k] / (z[i, k] - z[i, k + 1])
             out[i] = abs(after[i, k, 0] + s * (after[i, k + 1, 0] - after[i, k, 0]))
     return out
+
+
+def split_rows(b: int, threads: int) -> list[slice]:
+    """The rows of a batch of ``b`` throws in at most ``threads`` parts of about equal size,
+    each of at least :data:`PART_ROWS` (one part where the batch is smaller)."""
+    k = max(1, min(threads, b // PART_ROWS))
+    bounds = np.linspace(0, b, k + 1).round().astype(int)
+    return [slice(int(lo), int(hi)) for lo, hi in itertools.pairwise(bounds)]
+
+
+def in_parts(score, parts: list[slice], q_des: np.ndarray, qd_des: np.ndarray,
+             backends: list[CpuBackend]) -> tuple[np.ndarray, ...]:
+    """``score(q_des[p], qd_des[p], backend)`` of every part ``p`` in its own thread, on its own
+    single-threaded CPU backend (``backends`` grows to the parts' number and is kept by the
+    caller for its next call); the parts' arrays concatenated in order. The calling thread
+    waits interruptibly: on Ctrl-C or SIGTERM (an exception raised here), or when a part
+    fails, the others give up at their next chunk before it propagates, so nothing keeps
+    running behind it."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    while len(backends) < len(parts):
+        backends.append(CpuBackend(threads=1))
+    mine = backends[: len(parts)]
+    stop = threading.Event()
+    for backend in mine:
+        backend.stop = stop
+    pool = ThreadPoolExecutor(len(parts), thread_name_prefix="thrower-rewards")
+    try:
+        futures = [pool.submit(score, q_des[p], qd_des[p], backend)
+                   for p, backend in zip(parts, mine, strict=True)]
+        done = [f.result() for f in futures]
+    finally:
+        stop.set()
+        pool.shutdown(wait=True, cancel_futures=True)
+        for backend in mine:
+            backend.stop = None
+    return tuple(np.concatenate(column) for column in zip(*done, strict=True))
